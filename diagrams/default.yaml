@@ -1,0 +1,7 @@
+# The default push_servo scenario. Every field is optional: what is not
+# given here keeps the default of push_servo.scene.scenario.Scenario.
+duration: 5.0
+seed: 0
+box:
+  start: [0.56, 0.06, 105.0]
+  goal: [0.72, -0.02, 90.0]

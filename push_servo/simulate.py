@@ -63,6 +63,13 @@ def advance_with_progress(
     return time.perf_counter() - start
 
 
+def set_default_view(*, meshcat: Meshcat) -> None:
+    """Points the Meshcat camera at the work area from the front left."""
+    meshcat.SetCameraPose(
+        camera_in_world=[1.9, 1.3, 1.4], target_in_world=[0.45, 0.0, 0.15]
+    )
+
+
 def write_recording(
     *, meshcat: Meshcat, visualizer: MeshcatVisualizer, path: str | Path
 ) -> Path:

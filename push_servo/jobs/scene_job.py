@@ -12,6 +12,7 @@ from push_servo.scene.scenario import load_scenario
 from push_servo.simulate import (
     advance_with_progress,
     make_simulator,
+    set_default_view,
     write_recording,
 )
 
@@ -51,6 +52,7 @@ def run(args) -> int:
         diagram=built.diagram, config=scenario.simulator_config
     )
     if built.visualizer is not None:
+        set_default_view(meshcat=meshcat)
         built.visualizer.StartRecording(set_transforms_while_recording=False)
     wall = advance_with_progress(
         simulator=simulator, duration=duration, label="scene"

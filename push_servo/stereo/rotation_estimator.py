@@ -1,0 +1,221 @@
+"""Online estimate of the camera-to-robot rotation, P2 sec. II-E, eq. (15).
+
+While the robot moves, its tool point T is known twice: in the world
+(robot base) frame W from the robot's own forward kinematics, A_i = p_WT_i,
+and in the left camera frame from triangulation, B_i = p_ClT_i. The two
+sets are related by p_ClT = R_ClW p_WT + p_ClWo (P2 eq. 11, with P2's
+R^b_Cl = R_ClW: "the orientation of wcf with respect to the left camera").
+
+Which rotation does eq. (15) return? With M = sum (A_i - C_A)(B_i - C_B)^T
+= U S V^T (numpy's ``svd`` convention, M = U @ diag(S) @ Vt), the printed
+R = U diag(1, 1, det(U V^T)) V^T maximises sum a_i^T R b_i (a, b centred),
+i.e. it is the best rotation taking B-vectors onto A-vectors,
+a_i ~= R b_i. That is R_WCl (Cl -> W), the *transpose* of the R_ClW that
+eq. (11)-(12) use. So this module computes R_ClW = V diag(1, 1, d) U^T with
+d = det(V U^T) (the Kabsch solution for b_i ~= R a_i) and keeps the literal
+formula as ``paper_eq15_rotation`` so that tests can show the relation
+R_ClW = paper_eq15_rotation(A, B)^T.
+
+Degenerate data: if the tool points are (nearly) collinear the rotation
+about that line is unobservable. Planar data (the tool moving at a constant
+height above the table) is fine: the det() correction handles it. The
+estimator therefore measures the spread of the points along their second
+principal axis and refuses to fit below a threshold.
+"""
+
+from __future__ import annotations
+
+import collections
+from typing import NamedTuple
+
+import numpy as np
+
+
+class RotationEstimate(NamedTuple):
+    """A rotation estimate and its quality."""
+
+    R_ClW: np.ndarray
+    """3x3 orientation of W in Cl (p_Cl = R_ClW p_W + p_ClWo)."""
+
+    residual_rms: float
+    """RMS [m] of the centred fit residual (B_i - C_B) - R_ClW (A_i - C_A);
+    ``inf`` if no fit has been made yet."""
+
+
+def _as_point_sets(p_WQ, p_ClQ):
+    A = np.asarray(p_WQ, dtype=float).reshape(-1, 3)
+    B = np.asarray(p_ClQ, dtype=float).reshape(-1, 3)
+    if A.shape != B.shape:
+        raise ValueError("p_WQ and p_ClQ must hold the same number of points")
+    return A, B
+
+
+def cross_covariance(*, p_WQ, p_ClQ):
+    """P2 eq. (15): M = sum_i (A_i - C_A)(B_i - C_B)^T, A = p_WQ, B = p_ClQ."""
+    A, B = _as_point_sets(p_WQ, p_ClQ)
+    return (A - A.mean(axis=0)).T @ (B - B.mean(axis=0))
+
+
+def paper_eq15_rotation(*, p_WQ, p_ClQ):
+    """The formula printed after P2 eq. (15), literally.
+
+    R = U diag(1, 1, det(U V^T)) V^T with U, V from SVD(M). As shown in the
+    module docstring this is R_WCl (maps Cl-vectors to W-vectors), the
+    transpose of the R_ClW needed by eq. (12).
+    """
+    U, _, Vt = np.linalg.svd(cross_covariance(p_WQ=p_WQ, p_ClQ=p_ClQ))
+    d = np.sign(np.linalg.det(U @ Vt))
+    return U @ np.diag([1.0, 1.0, d]) @ Vt
+
+
+def fit_R_ClW(*, p_WQ, p_ClQ):
+    """Least-squares R_ClW from point pairs, P2 eq. (15) (Kabsch).
+
+    Args:
+        p_WQ: (N, 3) points in the world frame (forward kinematics).
+        p_ClQ: (N, 3) the same points in the left camera frame.
+
+    Returns:
+        R_ClW, the rotation minimising sum |(B_i - C_B) - R (A_i - C_A)|^2.
+    """
+    U, _, Vt = np.linalg.svd(cross_covariance(p_WQ=p_WQ, p_ClQ=p_ClQ))
+    V = Vt.T
+    d = np.sign(np.linalg.det(V @ U.T))
+    return V @ np.diag([1.0, 1.0, d]) @ U.T
+
+
+def fit_residual_rms(*, p_WQ, p_ClQ, R_ClW):
+    """RMS [m] of the centred residual (B_i - C_B) - R_ClW (A_i - C_A)."""
+    A, B = _as_point_sets(p_WQ, p_ClQ)
+    r = (B - B.mean(axis=0)) - (A - A.mean(axis=0)) @ np.asarray(R_ClW).T
+    return float(np.sqrt(np.mean(np.sum(r**2, axis=1))))
+
+
+def point_spread(*, p):
+    """RMS spread [m] of points along their second principal axis.
+
+    Zero for collinear (or coincident) points; for points spread over a
+    square of side s it is about s / sqrt(12).
+    """
+    p = np.asarray(p, dtype=float).reshape(-1, 3)
+    if p.shape[0] < 2:
+        return 0.0
+    s = np.linalg.svd(p - p.mean(axis=0), compute_uv=False)
+    return float(s[1] / np.sqrt(p.shape[0]))
+
+
+def estimate_R_ClW(*, p_WQ, p_ClQ, min_spread, min_pairs=3):
+    """Fits R_ClW, or returns None if the data are degenerate.
+
+    Degenerate: fewer than max(3, min_pairs) pairs, or either point set has
+    a second-principal-axis spread (``point_spread``) below min_spread [m].
+
+    Returns:
+        A RotationEstimate, or None.
+    """
+    A, B = _as_point_sets(p_WQ, p_ClQ)
+    if A.shape[0] < max(3, min_pairs):
+        return None
+    if min(point_spread(p=A), point_spread(p=B)) < min_spread:
+        return None
+    R_ClW = fit_R_ClW(p_WQ=A, p_ClQ=B)
+    rms = fit_residual_rms(p_WQ=A, p_ClQ=B, R_ClW=R_ClW)
+    return RotationEstimate(R_ClW=R_ClW, residual_rms=rms)
+
+
+class SlidingWindowRotationEstimator:
+    """R_ClW from the last ``window_length`` pairs, P2 eq. (15).
+
+    Old pairs leave the window as new ones arrive, so a camera that is moved
+    during the task (P2 Fig. 6h) is re-estimated once the window holds only
+    pairs seen from the new pose. When the window is degenerate (too few or
+    near-collinear points), ``estimate`` keeps the previous estimate.
+
+    Args:
+        window_length: number of pairs kept.
+        min_spread: minimum second-principal-axis RMS spread [m] of the
+            window's points (see ``point_spread``).
+        min_pairs: minimum number of pairs for a fit (at least 3).
+        min_separation: a new pair is ignored if its p_W is closer than this
+            [m] to the last stored one (keeps a still robot from flooding
+            the window with copies of one point); 0 disables.
+        initial_R_ClW: estimate returned before the first fit (identity if
+            None), e.g. a rough guess of the camera orientation.
+    """
+
+    def __init__(
+        self,
+        *,
+        window_length=50,
+        min_spread=0.02,
+        min_pairs=10,
+        min_separation=0.0,
+        initial_R_ClW=None,
+    ):
+        if window_length < 3:
+            raise ValueError("window_length must be at least 3")
+        self._window_length = int(window_length)
+        self._min_spread = float(min_spread)
+        self._min_pairs = int(min_pairs)
+        self._min_separation = float(min_separation)
+        self._pairs = collections.deque(maxlen=self._window_length)
+        R0 = np.eye(3) if initial_R_ClW is None else np.asarray(initial_R_ClW)
+        self._estimate = RotationEstimate(
+            R_ClW=np.array(R0, dtype=float), residual_rms=float("inf")
+        )
+        self._fresh = False
+
+    @property
+    def window_length(self):
+        return self._window_length
+
+    @property
+    def num_pairs(self):
+        """Number of pairs currently in the window."""
+        return len(self._pairs)
+
+    @property
+    def fresh(self):
+        """True if the last ``estimate()`` call made a new fit."""
+        return self._fresh
+
+    def add(self, *, p_W, p_Cl):
+        """Adds one pair (p_WT, p_ClT); returns False if it was ignored."""
+        p_W = np.array(p_W, dtype=float).reshape(3)
+        p_Cl = np.array(p_Cl, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(p_W)) and np.all(np.isfinite(p_Cl))):
+            return False
+        if self._pairs and self._min_separation > 0.0:
+            if np.linalg.norm(p_W - self._pairs[-1][0]) < self._min_separation:
+                return False
+        self._pairs.append((p_W, p_Cl))
+        return True
+
+    def window(self):
+        """The window as (p_W, p_Cl), two (n, 3) arrays, oldest first."""
+        if not self._pairs:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        p_W, p_Cl = zip(*self._pairs, strict=True)
+        return np.array(p_W), np.array(p_Cl)
+
+    def clear(self):
+        """Drops all pairs (keeps the current estimate)."""
+        self._pairs.clear()
+
+    def estimate(self):
+        """Returns the current RotationEstimate (R_ClW, residual_rms).
+
+        Refits from the window if it is not degenerate; otherwise returns
+        the previous estimate (``fresh`` is then False).
+        """
+        p_W, p_Cl = self.window()
+        result = estimate_R_ClW(
+            p_WQ=p_W,
+            p_ClQ=p_Cl,
+            min_spread=self._min_spread,
+            min_pairs=self._min_pairs,
+        )
+        self._fresh = result is not None
+        if result is not None:
+            self._estimate = result
+        return self._estimate

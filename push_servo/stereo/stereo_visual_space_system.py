@@ -1,0 +1,265 @@
+"""The StereoVisualSpace LeafSystem: P2 sec. II as one Drake block."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from push_servo.stereo.rotation_estimator import (
+    RotationEstimate,
+    estimate_R_ClW,
+)
+from push_servo.stereo.triangulation import (
+    is_triangulation_valid,
+    triangulate_points,
+)
+from push_servo.stereo.visual_space import (
+    calc_J_img,
+    to_visual_frame,
+    virtual_depths,
+    visual_position,
+)
+
+
+class StereoVisualSpace(LeafSystem):
+    """Triangulation, visual position, image Jacobian and online R_ClW.
+
+    .. pydrake_system::
+
+        name: StereoVisualSpace
+        input_ports:
+        - left_pixel
+        - right_pixel
+        - pixel_valid
+        - p_WT
+        output_ports:
+        - X_s
+        - p_ClT
+        - R_ClW
+        - J_img
+        - valid
+
+    Implements P2 sec. II with the controller's *nominal* stereo rig:
+
+    - ``p_ClT`` (3, m): the tool point T triangulated from ``left_pixel``
+      and ``right_pixel`` (2 each, px), P2 eq. (1).
+    - ``X_s`` (3, px): its position in the 3-D visual space, eq. (2)-(8).
+    - ``R_ClW`` (9, row-major): the current estimate of the orientation of
+      the world (robot base) frame in the left camera frame, eq. (15).
+    - ``J_img`` (9, row-major, px/m): eq. (12) at the current point with the
+      current R_ClW, Xdot_s = J_img v_WT.
+    - ``valid`` (1): 1.0 when ``pixel_valid`` > 0.5 and the triangulated
+      point is finite, in front of both real cameras and in front of both
+      virtual cameras; else 0.0. When it is 0.0, ``X_s``, ``p_ClT`` and
+      ``J_img`` are zeros and must not be used.
+
+    Timing (design choice): ``X_s``, ``p_ClT``, ``J_img`` and ``valid`` are
+    pure output computations (direct feedthrough from the three pixel
+    inputs; sampling and hold belong to the camera upstream), so that they
+    never lag the pixels they come from. ``p_WT`` has no direct feedthrough.
+    The rotation estimate is discrete state, updated by a periodic discrete
+    update every ``period`` seconds (the camera rate, e.g. 1/25 s): at each
+    sample a valid pair (p_WT, p_ClT) enters a sliding window of
+    ``window_length`` pairs (a ring buffer in the discrete state, so the
+    context holds all of it) and R_ClW is refitted unless the window is
+    degenerate (``rotation_estimator.estimate_R_ClW``), in which case the
+    previous estimate is kept. The same update is also declared as a forced
+    discrete update, so ``CalcForcedDiscreteVariableUpdate`` runs one
+    sample.
+
+    Args:
+        rig: the nominal StereoRig (never the true one).
+        cameras: the VirtualCameras (user-defined).
+        period: camera sample period [s] of the rotation update.
+        offset: time of the first sample [s].
+        window_length, min_spread, min_pairs, min_separation: as in
+            ``SlidingWindowRotationEstimator``.
+        initial_R_ClW: estimate used before the first fit (identity if
+            None).
+    """
+
+    def __init__(
+        self,
+        *,
+        rig,
+        cameras,
+        period=1.0 / 25.0,
+        offset=0.0,
+        window_length=50,
+        min_spread=0.02,
+        min_pairs=10,
+        min_separation=0.0,
+        initial_R_ClW=None,
+    ):
+        super().__init__()
+        if window_length < 3:
+            raise ValueError("window_length must be at least 3")
+        self._rig = rig
+        self._cameras = cameras
+        self._window_length = int(window_length)
+        self._min_spread = float(min_spread)
+        self._min_pairs = int(min_pairs)
+        self._min_separation = float(min_separation)
+
+        self._left = self.DeclareVectorInputPort("left_pixel", 2)
+        self._right = self.DeclareVectorInputPort("right_pixel", 2)
+        self._pixel_valid = self.DeclareVectorInputPort("pixel_valid", 1)
+        self._p_WT = self.DeclareVectorInputPort("p_WT", 3)
+
+        R0 = np.eye(3) if initial_R_ClW is None else np.asarray(initial_R_ClW)
+        self._R_index = self.DeclareDiscreteState(
+            BasicVector(np.asarray(R0, dtype=float).reshape(9))
+        )
+        # Residual RMS of the last fit [m]; -1 means "no fit yet".
+        self._residual_index = self.DeclareDiscreteState(BasicVector([-1.0]))
+        # Ring buffer of pairs: row k = [p_WT (3), p_ClT (3)].
+        self._window_index = self.DeclareDiscreteState(6 * self._window_length)
+        # [number of stored pairs, next slot to write].
+        self._count_index = self.DeclareDiscreteState(2)
+
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=period, offset_sec=offset, update=self._update
+        )
+        self.DeclareForcedDiscreteUpdateEvent(self._update)
+
+        pixels = {
+            self.input_port_ticket(port.get_index())
+            for port in (self._left, self._right, self._pixel_valid)
+        }
+        self.DeclareVectorOutputPort(
+            "X_s", 3, self._calc_X_s, prerequisites_of_calc=pixels
+        )
+        self.DeclareVectorOutputPort(
+            "p_ClT", 3, self._calc_p_ClT, prerequisites_of_calc=pixels
+        )
+        self.DeclareVectorOutputPort(
+            "R_ClW",
+            9,
+            self._calc_R_ClW,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "J_img",
+            9,
+            self._calc_J_img,
+            prerequisites_of_calc=pixels | {self.xd_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "valid", 1, self._calc_valid, prerequisites_of_calc=pixels
+        )
+
+    # ----- the measurement -------------------------------------------------
+
+    def _measure(self, context):
+        """Returns (valid, p_ClT) from the pixel inputs."""
+        if self._pixel_valid.Eval(context)[0] <= 0.5:
+            return False, np.zeros(3)
+        uv_l = self._left.Eval(context)
+        uv_r = self._right.Eval(context)
+        p_ClT = triangulate_points(rig=self._rig, uv_l=uv_l, uv_r=uv_r)
+        if not is_triangulation_valid(rig=self._rig, p_ClQ=p_ClT):
+            return False, np.zeros(3)
+        d_1, d_2 = virtual_depths(
+            cameras=self._cameras,
+            p_VQ=to_visual_frame(cameras=self._cameras, p_ClQ=p_ClT),
+        )
+        if not (d_1 > 0.0 and d_2 > 0.0):
+            return False, np.zeros(3)
+        return True, p_ClT
+
+    def _R_ClW(self, context):
+        value = context.get_discrete_state(self._R_index).get_value()
+        return np.asarray(value).reshape(3, 3)
+
+    def _calc_X_s(self, context, output):
+        valid, p_ClT = self._measure(context)
+        X_s = np.zeros(3)
+        if valid:
+            p_VT = to_visual_frame(cameras=self._cameras, p_ClQ=p_ClT)
+            X_s = visual_position(cameras=self._cameras, p_VQ=p_VT)
+        output.SetFromVector(X_s)
+
+    def _calc_p_ClT(self, context, output):
+        _, p_ClT = self._measure(context)
+        output.SetFromVector(p_ClT)
+
+    def _calc_R_ClW(self, context, output):
+        output.SetFromVector(self._R_ClW(context).reshape(9))
+
+    def _calc_J_img(self, context, output):
+        valid, p_ClT = self._measure(context)
+        J_img = np.zeros((3, 3))
+        if valid:
+            p_VT = to_visual_frame(cameras=self._cameras, p_ClQ=p_ClT)
+            J_img = calc_J_img(
+                cameras=self._cameras, p_VQ=p_VT, R_ClW=self._R_ClW(context)
+            )
+        output.SetFromVector(J_img.reshape(9))
+
+    def _calc_valid(self, context, output):
+        valid, _ = self._measure(context)
+        output.SetFromVector([1.0 if valid else 0.0])
+
+    # ----- the rotation estimate (P2 eq. 15) -------------------------------
+
+    def _update(self, context, discrete_state):
+        window = np.array(
+            context.get_discrete_state(self._window_index).get_value()
+        ).reshape(self._window_length, 6)
+        count, slot = (
+            int(round(v))
+            for v in context.get_discrete_state(self._count_index).get_value()
+        )
+        valid, p_ClT = self._measure(context)
+        p_WT = np.asarray(self._p_WT.Eval(context), dtype=float)
+        if valid and np.all(np.isfinite(p_WT)):
+            last = window[(slot - 1) % self._window_length, :3]
+            far_enough = (
+                count == 0
+                or self._min_separation <= 0.0
+                or np.linalg.norm(p_WT - last) >= self._min_separation
+            )
+            if far_enough:
+                window[slot] = np.concatenate([p_WT, p_ClT])
+                slot = (slot + 1) % self._window_length
+                count = min(count + 1, self._window_length)
+                discrete_state.get_mutable_vector(
+                    self._window_index
+                ).SetFromVector(window.reshape(-1))
+                discrete_state.get_mutable_vector(
+                    self._count_index
+                ).SetFromVector([count, slot])
+        stored = window[:count]
+        estimate = estimate_R_ClW(
+            p_WQ=stored[:, :3],
+            p_ClQ=stored[:, 3:],
+            min_spread=self._min_spread,
+            min_pairs=self._min_pairs,
+        )
+        if estimate is not None:
+            discrete_state.get_mutable_vector(self._R_index).SetFromVector(
+                estimate.R_ClW.reshape(9)
+            )
+            discrete_state.get_mutable_vector(
+                self._residual_index
+            ).SetFromVector([estimate.residual_rms])
+
+    # ----- accessors -------------------------------------------------------
+
+    def get_rotation_estimate(self, context):
+        """The RotationEstimate held in ``context`` (residual inf: no fit)."""
+        residual = context.get_discrete_state(self._residual_index)[0]
+        return RotationEstimate(
+            R_ClW=self._R_ClW(context).copy(),
+            residual_rms=float("inf") if residual < 0.0 else float(residual),
+        )
+
+    def get_num_pairs(self, context):
+        """Number of (p_WT, p_ClT) pairs in the window held in ``context``."""
+        return int(round(context.get_discrete_state(self._count_index)[0]))
+
+    def set_initial_rotation(self, context, R_ClW):
+        """Sets the rotation estimate in ``context`` (e.g. a rough guess)."""
+        context.get_mutable_discrete_state(self._R_index).SetFromVector(
+            np.asarray(R_ClW, dtype=float).reshape(9)
+        )

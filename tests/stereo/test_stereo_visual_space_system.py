@@ -1,0 +1,226 @@
+"""Tests for the StereoVisualSpace LeafSystem (P2 sec. II)."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from stereo_test_helpers import rotation_angle_deg, sample_box, world_to_camera
+
+from push_servo.stereo.rig import perturb_rig, project_points
+from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
+from push_servo.stereo.triangulation import triangulate_points
+from push_servo.stereo.visual_space import (
+    calc_J_img,
+    choose_virtual_cameras,
+    to_visual_frame,
+    visual_position,
+)
+
+INPUTS = ["left_pixel", "right_pixel", "pixel_valid", "p_WT"]
+OUTPUTS = ["X_s", "p_ClT", "R_ClW", "J_img", "valid"]
+
+
+@pytest.fixture
+def cameras():
+    return choose_virtual_cameras(
+        p_V_min=[-0.6, -0.6, 0.8], p_V_max=[0.6, 0.6, 2.0], f_beta=600.0
+    )
+
+
+def make_dut(rig, cameras, **kwargs):
+    dut = StereoVisualSpace(rig=rig, cameras=cameras, **kwargs)
+    dut.set_name("stereo_visual_space")
+    return dut
+
+
+def fix_measurement(
+    dut, context, *, true_rig, camera_pose, p_WT, noise=0.0, rng=None, valid=1.0
+):
+    p_ClT = world_to_camera(p_WT, *camera_pose)
+    uv_l, uv_r = project_points(rig=true_rig, p_ClQ=p_ClT)
+    if noise:
+        uv_l = uv_l + rng.normal(scale=noise, size=2)
+        uv_r = uv_r + rng.normal(scale=noise, size=2)
+    dut.GetInputPort("left_pixel").FixValue(context, uv_l)
+    dut.GetInputPort("right_pixel").FixValue(context, uv_r)
+    dut.GetInputPort("pixel_valid").FixValue(context, [valid])
+    dut.GetInputPort("p_WT").FixValue(context, p_WT)
+    return uv_l, uv_r
+
+
+def sample(dut, context):
+    """One forced camera sample: xd <- update(context)."""
+    update = dut.AllocateDiscreteVariables()
+    dut.CalcForcedDiscreteVariableUpdate(context, update)
+    context.SetDiscreteState(update)
+    return update
+
+
+def test_ports(true_rig, cameras):
+    dut = make_dut(true_rig, cameras)
+    assert [dut.get_input_port(i).get_name() for i in range(4)] == INPUTS
+    assert [dut.get_output_port(i).get_name() for i in range(5)] == OUTPUTS
+    sizes = [dut.get_output_port(i).size() for i in range(5)]
+    assert sizes == [3, 3, 9, 9, 1]
+    # p_WT only feeds the rotation state: no algebraic loop through it.
+    p_WT = dut.GetInputPort("p_WT").get_index()
+    for i in range(5):
+        assert not dut.HasDirectFeedthrough(input_port=p_WT, output_port=i)
+    assert not dut.HasDirectFeedthrough(
+        input_port=0, output_port=dut.GetOutputPort("R_ClW").get_index()
+    )
+    assert dut.HasDirectFeedthrough(input_port=0, output_port=0)
+
+
+def test_outputs_match_plain_functions(true_rig, cameras, camera_pose):
+    rng = np.random.default_rng(0)
+    nominal = perturb_rig(
+        rig=true_rig, error=0.02, rng=rng, principal_point_error=0.003
+    )
+    R_guess = camera_pose[0] @ np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    dut = make_dut(nominal, cameras, initial_R_ClW=R_guess)
+    context = dut.CreateDefaultContext()
+    p_WT = np.array([0.6, 0.1, 0.2])
+    uv_l, uv_r = fix_measurement(
+        dut,
+        context,
+        true_rig=true_rig,
+        camera_pose=camera_pose,
+        p_WT=p_WT,
+        noise=0.5,
+        rng=rng,
+    )
+    p_ClT = triangulate_points(rig=nominal, uv_l=uv_l, uv_r=uv_r)
+    p_VT = to_visual_frame(cameras=cameras, p_ClQ=p_ClT)
+    np.testing.assert_allclose(
+        dut.GetOutputPort("p_ClT").Eval(context), p_ClT, rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("X_s").Eval(context),
+        visual_position(cameras=cameras, p_VQ=p_VT),
+        rtol=1e-12,
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("R_ClW").Eval(context), R_guess.reshape(9)
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("J_img").Eval(context).reshape(3, 3),
+        calc_J_img(cameras=cameras, p_VQ=p_VT, R_ClW=R_guess),
+        rtol=1e-12,
+    )
+    assert dut.GetOutputPort("valid").Eval(context)[0] == 1.0
+    # The nominal rig is off, so the point is off too, but not by much.
+    p_true = world_to_camera(p_WT, *camera_pose)
+    assert 1e-4 < np.linalg.norm(p_ClT - p_true) < 0.1
+    # Lost feature: valid = 0 and zeros.
+    dut.GetInputPort("pixel_valid").FixValue(context, [0.0])
+    assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
+    for name in ("X_s", "p_ClT", "J_img"):
+        assert not np.any(dut.GetOutputPort(name).Eval(context))
+    # Valid pixels but zero disparity: not a point in front of the rig.
+    dut.GetInputPort("pixel_valid").FixValue(context, [1.0])
+    dut.GetInputPort("right_pixel").FixValue(context, uv_l + [30.0, 0.0])
+    assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
+
+
+def test_forced_updates_converge_to_the_true_rotation(
+    true_rig, cameras, camera_pose, workspace_W
+):
+    rng = np.random.default_rng(1)
+    R_ClW_true = camera_pose[0]
+    window = 30
+    dut = make_dut(true_rig, cameras, window_length=window, min_pairs=10)
+    context = dut.CreateDefaultContext()
+    errors, num_pairs = [], []
+    for p_WT in sample_box(rng, *workspace_W, 2 * window):
+        fix_measurement(
+            dut,
+            context,
+            true_rig=true_rig,
+            camera_pose=camera_pose,
+            p_WT=p_WT,
+            noise=0.3,
+            rng=rng,
+        )
+        sample(dut, context)
+        R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
+        errors.append(rotation_angle_deg(R, R_ClW_true))
+        num_pairs.append(dut.get_num_pairs(context))
+    assert num_pairs[:3] == [1, 2, 3] and num_pairs[-1] == window
+    # Identity until min_pairs pairs, then the fit.
+    assert errors[0] == pytest.approx(rotation_angle_deg(np.eye(3), R_ClW_true))
+    assert errors[0] > 30.0
+    assert errors[10] < 5.0
+    assert max(errors[window:]) < 1.0
+    estimate = dut.get_rotation_estimate(context)
+    assert estimate.residual_rms < 0.02
+    np.testing.assert_allclose(
+        estimate.R_ClW.reshape(9), dut.GetOutputPort("R_ClW").Eval(context)
+    )
+    # An invalid sample adds nothing.
+    dut.GetInputPort("pixel_valid").FixValue(context, [0.0])
+    before = context.get_discrete_state().Clone()
+    after = sample(dut, context)
+    for i in range(before.num_groups()):
+        np.testing.assert_array_equal(
+            after.get_vector(i).get_value(), before.get_vector(i).get_value()
+        )
+
+
+def test_nominal_rig_error_gives_a_coarse_estimate(
+    true_rig, cameras, camera_pose, workspace_W
+):
+    rng = np.random.default_rng(2)
+    p_WT_samples = sample_box(rng, *workspace_W, 50)
+    results = {}
+    for error in (0.0, 0.01):
+        nominal = perturb_rig(
+            rig=true_rig,
+            error=error,
+            rng=rng,
+            principal_point_error=0.3 * error,
+        )
+        dut = make_dut(nominal, cameras)
+        context = dut.CreateDefaultContext()
+        for p_WT in p_WT_samples:
+            fix_measurement(
+                dut,
+                context,
+                true_rig=true_rig,
+                camera_pose=camera_pose,
+                p_WT=p_WT,
+                noise=0.3,
+                rng=rng,
+            )
+            sample(dut, context)
+        estimate = dut.get_rotation_estimate(context)
+        results[error] = (
+            rotation_angle_deg(estimate.R_ClW, camera_pose[0]),
+            estimate.residual_rms,
+        )
+    assert results[0.0][0] < 1.0
+    # A wrong rig distorts the triangulated points: a coarse rotation
+    # (P2 Remark 2) and a larger fit residual that says so.
+    assert results[0.01][0] < 10.0
+    assert results[0.01][1] > results[0.0][1]
+
+
+def test_periodic_update_in_a_simulator(true_rig, cameras, camera_pose):
+    period = 1.0 / 25.0
+    dut = make_dut(true_rig, cameras, period=period)
+    context = dut.CreateDefaultContext()
+    fix_measurement(
+        dut,
+        context,
+        true_rig=true_rig,
+        camera_pose=camera_pose,
+        p_WT=np.array([0.6, 0.0, 0.2]),
+    )
+    simulator = Simulator(dut, context)
+    simulator.AdvanceTo(5.5 * period)
+    # Samples at t = 0, 1, ..., 5 periods.
+    assert dut.get_num_pairs(context) == 6
+    # One repeated point is degenerate: the estimate stays at the guess.
+    np.testing.assert_allclose(
+        dut.GetOutputPort("R_ClW").Eval(context), np.eye(3).reshape(9)
+    )
+    assert dut.get_rotation_estimate(context).residual_rms == np.inf

@@ -34,6 +34,7 @@ from push_servo.scene.box_model import box_sdf
 from push_servo.scene.parsing import MakeParser
 from push_servo.scene.scenario import ArmConfig, Scenario
 from push_servo.scene.stereo_head import AddStereoHead
+from push_servo.scene.stereo_head_mount import StereoHeadMount
 
 IIWA_URL = "package://push_servo/iiwa14/iiwa14.sdf"
 TABLE_URL = "package://push_servo/table/table.sdf"
@@ -58,6 +59,7 @@ class Scene:
     arms: list[Arm]
     box: ModelInstanceIndex
     images: dict[str, OutputPort]
+    head_mount: StereoHeadMount | None
 
 
 def X_WBase(*, xy_yaw: list[float]) -> RigidTransform:
@@ -160,9 +162,9 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
     for arm in arms:
         plant.SetDefaultPositions(arm.iiwa, np.asarray(arm.config.q0, float))
 
-    images = {}
+    images, head_mount = {}, None
     if scenario.cameras_enabled:
-        images = AddStereoHead(
+        images, head_mount = AddStereoHead(
             builder=builder,
             scene_graph=scene_graph,
             config=scenario.stereo_head,
@@ -173,6 +175,7 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
         arms=arms,
         box=box,
         images=images,
+        head_mount=head_mount,
     )
 
 

@@ -90,6 +90,17 @@ def _default_camera() -> CameraConfig:
 
 
 @dc.dataclass
+class HeadMove:
+    """A step change of the stereo head's true pose at ``time`` (s): a
+    rotation (roll, pitch, yaw in deg about the head's own axes) and a
+    translation (m, world frame). The controller is not told."""
+
+    time: float = 4.0
+    rotation_deg: list[float] = dc.field(default_factory=lambda: [0, 0, 0])
+    translation: list[float] = dc.field(default_factory=lambda: [0, 0, 0])
+
+
+@dc.dataclass
 class StereoHeadConfig:
     """A stereo head looking at the table.
 
@@ -99,6 +110,7 @@ class StereoHeadConfig:
     the focal length of both cameras in pixels (it overrides
     ``camera.focal``). ``camera`` carries the rest of the intrinsics and
     the rate (Drake's ``CameraConfig``; its pose fields are ignored).
+    ``moves`` changes the head's pose during the run (P2 sec. III-F).
     """
 
     position: list[float] = dc.field(default_factory=lambda: [1.30, 0, 1.35])
@@ -107,6 +119,7 @@ class StereoHeadConfig:
     baseline: float = 0.15
     focal_px: float = 560.0
     camera: CameraConfig = dc.field(default_factory=_default_camera)
+    moves: list[HeadMove] = dc.field(default_factory=list)
 
 
 @dc.dataclass

@@ -22,6 +22,10 @@ from pydrake.systems.primitives import ZeroOrderHold
 from pydrake.systems.sensors import CameraConfig, ImageRgba8U, RgbdSensor
 
 from push_servo.scene.scenario import StereoHeadConfig
+from push_servo.scene.stereo_head_mount import (
+    StereoHeadMount,
+    head_pose_schedule,
+)
 
 
 def look_at_rotation(
@@ -45,7 +49,7 @@ def look_at_rotation(
 def stereo_camera_poses(
     *, config: StereoHeadConfig
 ) -> tuple[RigidTransform, RigidTransform]:
-    """Returns the true poses (X_WL, X_WR) of the left and right cameras."""
+    """Returns the true initial poses (X_WL, X_WR) of the two cameras."""
     R_WL = look_at_rotation(
         p_WC=config.position, p_WT=config.look_at, roll_deg=config.roll_deg
     )
@@ -89,27 +93,51 @@ def add_renderer(*, scene_graph: SceneGraph, camera: CameraConfig) -> None:
         )
 
 
+def head_camera_poses(*, baseline: float) -> dict[str, RigidTransform]:
+    """The cameras' poses in the head frame H (the left camera's frame)."""
+    return {
+        "left": RigidTransform(),
+        "right": RigidTransform([baseline, 0.0, 0.0]),
+    }
+
+
 def AddStereoHead(
     *,
     builder: DiagramBuilder,
     scene_graph: SceneGraph,
     config: StereoHeadConfig,
-) -> dict:
-    """Adds the left and right cameras to ``builder``.
+) -> tuple[dict, StereoHeadMount]:
+    """Adds the head mount and the left and right cameras to ``builder``.
 
-    Each camera is an ``RgbdSensor`` named ``left_camera`` or
-    ``right_camera`` followed by a ``ZeroOrderHold`` (``left_image_hold``,
-    ``right_image_hold``) at the camera rate. Returns a dict with the two
-    held colour-image output ports under ``"left"`` and ``"right"``.
+    The cameras are ``RgbdSensor``s named ``left_camera`` and
+    ``right_camera``, attached to the mount's ``stereo_head`` frame, each
+    followed by a ``ZeroOrderHold`` (``left_image_hold``,
+    ``right_image_hold``) at the camera rate. Returns the two held
+    colour-image output ports (under ``"left"`` and ``"right"``) and the
+    mount.
     """
+    X_WL, _ = stereo_camera_poses(config=config)
+    mount = builder.AddSystem(
+        StereoHeadMount(
+            scene_graph=scene_graph,
+            schedule=head_pose_schedule(X_WH0=X_WL, moves=config.moves),
+            baseline=config.baseline,
+        )
+    )
+    mount.set_name("stereo_head_mount")
+    builder.Connect(
+        mount.GetOutputPort("geometry_pose"),
+        scene_graph.get_source_pose_port(mount.source_id),
+    )
+    X_HC = head_camera_poses(baseline=config.baseline)
     ports = {}
     for camera in camera_configs(config=config):
         add_renderer(scene_graph=scene_graph, camera=camera)
         color, depth = camera.MakeCameras()
         sensor = builder.AddSystem(
             RgbdSensor(
-                parent_id=scene_graph.world_frame_id(),
-                X_PB=camera.X_PB.GetDeterministicValue(),
+                parent_id=mount.frame_id,
+                X_PB=X_HC[camera.name],
                 color_camera=color,
                 depth_camera=depth,
             )
@@ -130,4 +158,4 @@ def AddStereoHead(
         hold.set_name(f"{camera.name}_image_hold")
         builder.Connect(sensor.color_image_output_port(), hold.get_input_port())
         ports[camera.name] = hold.get_output_port()
-    return ports
+    return ports, mount

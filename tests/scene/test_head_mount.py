@@ -41,11 +41,10 @@ def test_camera_image_changes_after_a_move():
         context.SetTime(t)
         sub = camera.GetMyContextFromRoot(context)
         images.append(rgb_array(camera.color_image_output_port().Eval(sub)))
-        poses.append(
-            mount.GetOutputPort("X_WH").Eval(
-                mount.GetMyContextFromRoot(context)
-            )
+        X_WH = mount.GetOutputPort("X_WH").Eval(
+            mount.GetMyContextFromRoot(context)
         )
+        poses.append(RigidTransform(X_WH))  # Eval returns the cached value.
     angle = (
         poses[0].rotation().InvertAndCompose(poses[1].rotation()).ToAngleAxis()
     )

@@ -57,9 +57,9 @@ class Scene:
     plant: MultibodyPlant
     scene_graph: SceneGraph
     arms: list[Arm]
-    box: ModelInstanceIndex
+    box: ModelInstanceIndex | None
     images: dict[str, OutputPort]
-    head_mount: StereoHeadMount | None
+    head_mount: StereoHeadMount
 
 
 def X_WBase(*, xy_yaw: list[float]) -> RigidTransform:
@@ -136,9 +136,11 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
     )
     # The box is rendered from the template behind models/box/box.sdf, so
     # that a scenario can change its size and mass.
-    (box,) = parser.AddModelsFromString(
-        box_sdf(size=scenario.box.size, mass=scenario.box.mass), "sdf"
-    )
+    box = None
+    if scenario.box.enabled:
+        (box,) = parser.AddModelsFromString(
+            box_sdf(size=scenario.box.size, mass=scenario.box.mass), "sdf"
+        )
     arms = [
         _add_arm(plant=plant, config=arm, X_WB=X_WBase(xy_yaw=arm.base_xy_yaw))
         for arm in scenario.arms
@@ -147,28 +149,29 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
     mu_box, mu_table, mu_tip = table_and_tip_friction(
         mu_table=scenario.box.mu_table, mu_fingertip=scenario.box.mu_fingertip
     )
-    for body, mu in [
-        (plant.GetBodyByName("box", box), mu_box),
-        (plant.GetBodyByName("table_top", table), mu_table),
-    ] + [(plant.GetBodyByName("tool_body", arm.tool), mu_tip) for arm in arms]:
+    frictions = [(plant.GetBodyByName("table_top", table), mu_table)] + [
+        (plant.GetBodyByName("tool_body", arm.tool), mu_tip) for arm in arms
+    ]
+    if box is not None:
+        frictions.append((plant.GetBodyByName("box", box), mu_box))
+    for body, mu in frictions:
         _set_friction(plant=plant, scene_graph=scene_graph, body=body, mu=mu)
     plant.Finalize()
 
-    box_body = plant.GetBodyByName("box", box)
-    plant.SetDefaultFloatingBaseBodyPose(
-        box_body,
-        X_WBox(xy_yaw=scenario.box.start, height=scenario.box.size[2]),
-    )
+    if box is not None:
+        plant.SetDefaultFloatingBaseBodyPose(
+            plant.GetBodyByName("box", box),
+            X_WBox(xy_yaw=scenario.box.start, height=scenario.box.size[2]),
+        )
     for arm in arms:
         plant.SetDefaultPositions(arm.iiwa, np.asarray(arm.config.q0, float))
 
-    images, head_mount = {}, None
-    if scenario.cameras_enabled:
-        images, head_mount = AddStereoHead(
-            builder=builder,
-            scene_graph=scene_graph,
-            config=scenario.stereo_head,
-        )
+    images, head_mount = AddStereoHead(
+        builder=builder,
+        scene_graph=scene_graph,
+        config=scenario.stereo_head,
+        cameras_enabled=scenario.cameras_enabled,
+    )
     return Scene(
         plant=plant,
         scene_graph=scene_graph,

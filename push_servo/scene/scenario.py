@@ -75,6 +75,7 @@ class BoxConfig:
     goal: list[float] = dc.field(default_factory=lambda: [0.72, -0.02, 90.0])
     mu_table: float = 0.3
     mu_fingertip: float = 0.5
+    enabled: bool = True
 
 
 def _default_camera() -> CameraConfig:
@@ -132,6 +133,40 @@ class RecordingConfig:
 
 
 @dc.dataclass
+class ControllerConfig:
+    """What the controller is given instead of calibration, and its rates.
+
+    ``rig_error``: relative error of the nominal stereo-rig model (focal
+    lengths and baseline; principal points get a fifth of it).
+    ``inertia_error``: relative error of the nominal inertial parameters
+    the adaptive controllers start from. ``rotation_prior_error_deg``: how
+    far the rough initial guess of the camera-to-robot rotation is from
+    the truth (a person pointing the head at the table); the online
+    estimate (P2 eq. 15) replaces it once the arm has moved, unless
+    ``estimate_rotation`` is false. ``rotation_window``: pairs in the
+    estimator's sliding window (at the camera rate).
+    """
+
+    rig_error: float = 0.05
+    inertia_error: float = 0.2
+    rotation_prior_error_deg: float = 10.0
+    estimate_rotation: bool = True
+    rotation_window: int = 40
+    torque_period: float = 0.002
+
+
+@dc.dataclass
+class TrackConfig:
+    """P2 sec. III-F: the tool marker tracks a horizontal circle,
+    centre + radius (sin wt, cos wt, 0), given in the 3-D visual space."""
+
+    centre: list[float] = dc.field(default_factory=lambda: [0.5, 0.0, 0.4])
+    radius: float = 0.2
+    omega: float = 1.0
+    synthetic_features: bool = False
+
+
+@dc.dataclass
 class Scenario:
     """One episode: the scene, the sensors and how long to simulate."""
 
@@ -144,6 +179,8 @@ class Scenario:
     stereo_head: StereoHeadConfig = dc.field(default_factory=StereoHeadConfig)
     cameras_enabled: bool = True
     recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
+    controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
+    track: TrackConfig = dc.field(default_factory=TrackConfig)
     duration: float = 5.0
     seed: int = 0
 

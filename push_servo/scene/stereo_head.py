@@ -106,6 +106,7 @@ def AddStereoHead(
     builder: DiagramBuilder,
     scene_graph: SceneGraph,
     config: StereoHeadConfig,
+    cameras_enabled: bool = True,
 ) -> tuple[dict, StereoHeadMount]:
     """Adds the head mount and the left and right cameras to ``builder``.
 
@@ -113,8 +114,8 @@ def AddStereoHead(
     ``right_camera``, attached to the mount's ``stereo_head`` frame, each
     followed by a ``ZeroOrderHold`` (``left_image_hold``,
     ``right_image_hold``) at the camera rate. Returns the two held
-    colour-image output ports (under ``"left"`` and ``"right"``) and the
-    mount.
+    colour-image output ports (under ``"left"`` and ``"right"``; none when
+    ``cameras_enabled`` is false) and the mount.
     """
     X_WL, _ = stereo_camera_poses(config=config)
     mount = builder.AddSystem(
@@ -131,7 +132,7 @@ def AddStereoHead(
     )
     X_HC = head_camera_poses(baseline=config.baseline)
     ports = {}
-    for camera in camera_configs(config=config):
+    for camera in camera_configs(config=config) if cameras_enabled else []:
         add_renderer(scene_graph=scene_graph, camera=camera)
         color, depth = camera.MakeCameras()
         sensor = builder.AddSystem(

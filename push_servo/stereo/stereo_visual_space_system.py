@@ -74,6 +74,11 @@ class StereoVisualSpace(LeafSystem):
         offset: time of the first sample [s].
         window_length, min_spread, min_pairs, min_separation: as in
             ``SlidingWindowRotationEstimator``.
+        max_residual: a fit whose residual RMS [m] exceeds this means the
+            window holds pairs from two head poses (the head has moved): the
+            fit is discarded, the previous estimate kept, and the window
+            emptied but for its newest ``keep_on_reset`` pairs, so that the
+            new pose is estimated from consistent pairs only.
         initial_R_ClW: estimate used before the first fit (identity if
             None).
     """
@@ -86,10 +91,12 @@ class StereoVisualSpace(LeafSystem):
         period=1.0 / 25.0,
         offset=0.0,
         window_length=50,
-        min_spread=0.02,
-        min_pairs=10,
+        min_spread=0.01,
+        min_pairs=20,
         min_separation=0.0,
         initial_R_ClW=None,
+        max_residual=0.02,
+        keep_on_reset=3,
     ):
         super().__init__()
         if window_length < 3:
@@ -100,6 +107,8 @@ class StereoVisualSpace(LeafSystem):
         self._min_spread = float(min_spread)
         self._min_pairs = int(min_pairs)
         self._min_separation = float(min_separation)
+        self._max_residual = float(max_residual)
+        self._keep_on_reset = int(keep_on_reset)
 
         self._left = self.DeclareVectorInputPort("left_pixel", 2)
         self._right = self.DeclareVectorInputPort("right_pixel", 2)
@@ -236,7 +245,23 @@ class StereoVisualSpace(LeafSystem):
             min_spread=self._min_spread,
             min_pairs=self._min_pairs,
         )
-        if estimate is not None:
+        if estimate is not None and estimate.residual_rms > self._max_residual:
+            # Pairs from two head poses: start the window again.
+            keep = min(count, self._keep_on_reset)
+            newest = [
+                window[(slot - keep + i) % self._window_length].copy()
+                for i in range(keep)
+            ]
+            window[:] = 0.0
+            for i, row in enumerate(newest):
+                window[i] = row
+            discrete_state.get_mutable_vector(self._window_index).SetFromVector(
+                window.reshape(-1)
+            )
+            discrete_state.get_mutable_vector(self._count_index).SetFromVector(
+                [keep, keep % self._window_length]
+            )
+        elif estimate is not None:
             discrete_state.get_mutable_vector(self._R_index).SetFromVector(
                 estimate.R_ClW.reshape(9)
             )

@@ -1,0 +1,160 @@
+"""Pusher velocities from the object's motion (P1 sec. 2 and 6.2).
+
+- P1 eq. (5): the velocity of a pushing point ``P = G + r`` of an object
+  moving with speed ``v`` along ``y`` and angular speed ``omega`` is
+  ``v y + omega z x r``; in the object frame (``x`` to the right of ``y``,
+  ``x x y = z`` up) its components are ``[-r_y omega, v + r_x omega]``.
+- P1 eq. (65): a contact-tracking velocity ``v_T = -k_e [((e^T x) x)^T x_F,
+  ((e^T x) x)^T y_F]`` that corrects the tool's offset along the object's
+  ``x`` axis; the offset along ``y`` is held by the contact itself.
+- P1 eq. (66)-(67): the tool velocity ``v_F = [v_P^T x_F, v_P^T y_F] + v_T``
+  in the tool-tip frame ``(x_F, y_F)``.
+
+Sign of ``e`` in eq. (65). P1 calls ``e`` "the vector from the tool tip to
+the pushing point"; with that ``e`` the minus sign of (65) would drive the
+tool *away* from the point. We take ``e = p_tool - p_point`` (from the
+pushing point to the tool), for which (65) converges with rate ``k_e``.
+
+Everything here works in image coordinates (px, px/s): ``G``, the pushing
+points and the tool positions are pixels; ``y`` and ``x`` are the image
+directions of the object axes; ``(x_F, y_F)`` default to the image axes
+``(1, 0), (0, 1)``, so the tool velocity is an image velocity. With
+``y_down=True`` (pixels, v down) the rotation ``z x r`` is taken
+counter-clockwise *as seen from above* (see ``polar_state``), i.e.
+``omega z x r = omega (r_v, -r_u)`` in pixel components.
+"""
+
+import dataclasses
+
+import numpy as np
+
+
+def perp(*, r, y_down=True):
+    """``z x r``: ``r`` rotated by +90 deg seen from above, ``(..., 2)``."""
+    r = np.asarray(r, dtype=float)
+    if y_down:
+        return np.stack([r[..., 1], -r[..., 0]], axis=-1)
+    return np.stack([-r[..., 1], r[..., 0]], axis=-1)
+
+
+def pusher_velocities(*, v, omega, r_left, r_right):
+    """P1 eq. (5) in the object frame.
+
+    Args:
+        v: linear speed along ``y``.
+        omega: angular speed (counter-clockwise positive).
+        r_left: ``(r_Lx, r_Ly)``, ``G -> P_L`` in the object frame.
+        r_right: ``(r_Rx, r_Ry)``.
+
+    Returns:
+        ``(v_L, v_R)``, each ``[x, y]`` components in the object frame.
+    """
+
+    def one(r):
+        M = np.array([[0.0, -r[1]], [1.0, r[0]]])
+        return M @ np.array([v, omega])
+
+    return one(np.asarray(r_left, float)), one(np.asarray(r_right, float))
+
+
+def pushing_point_velocity(*, v, omega, y, r, y_down=True):
+    """P1 eq. (5) as a vector: ``v y + omega z x r`` (frame free).
+
+    ``y`` is the unit motion direction and ``r`` the vector ``G -> P`` in
+    the same coordinates (e.g. pixels); equal to ``pusher_velocities`` in
+    any orthonormal frame whose second axis is ``y``.
+    """
+    y = np.asarray(y, dtype=float)
+    return v * y + omega * perp(r=r, y_down=y_down)
+
+
+def tracking_velocity(
+    *, p_point, p_tool, x_axis, k_e, x_F=(1.0, 0.0), y_F=(0.0, 1.0)
+):
+    """P1 eq. (65) with ``e = p_tool - p_point`` (see module note).
+
+    Returns the tool-frame components ``[v_T^T x_F, v_T^T y_F]``.
+    """
+    x = np.asarray(x_axis, dtype=float)
+    x = x / np.linalg.norm(x)
+    e = np.asarray(p_tool, dtype=float) - np.asarray(p_point, dtype=float)
+    along = (e @ x) * x
+    return -k_e * np.array([along @ np.asarray(x_F), along @ np.asarray(y_F)])
+
+
+def tool_velocity(*, v_point, v_track, x_F=(1.0, 0.0), y_F=(0.0, 1.0)):
+    """P1 eq. (66)/(67): ``[v_P^T x_F, v_P^T y_F] + v_T``."""
+    v_point = np.asarray(v_point, dtype=float)
+    return np.array([v_point @ np.asarray(x_F), v_point @ np.asarray(y_F)]) + (
+        np.asarray(v_track, dtype=float)
+    )
+
+
+@dataclasses.dataclass
+class Allocation:
+    """Output of ``allocate`` (image units)."""
+
+    v_point_left: np.ndarray
+    """Eq. (5) velocity of ``P_L`` (px/s)."""
+    v_point_right: np.ndarray
+    v_track_left: np.ndarray
+    """Eq. (65) tracking term of the left tool (tool frame)."""
+    v_track_right: np.ndarray
+    v_tool_left: np.ndarray
+    """Eq. (66): the left tool's desired velocity (tool frame)."""
+    v_tool_right: np.ndarray
+    """Eq. (67)."""
+    e_left: np.ndarray
+    """``p_tool - p_point`` for the left tool (px)."""
+    e_right: np.ndarray
+
+
+def allocate(
+    *,
+    v,
+    omega,
+    G,
+    y_axis,
+    x_axis,
+    p_left,
+    p_right,
+    tool_left,
+    tool_right,
+    k_e,
+    x_F=(1.0, 0.0),
+    y_F=(0.0, 1.0),
+    y_down=True,
+) -> Allocation:
+    """Desired image velocities of both tools, P1 eq. (5), (65)-(67).
+
+    Args:
+        v, omega: the object's commanded motion (px/s, rad/s).
+        G: image mass centre (px).
+        y_axis: unit image direction of the motion direction ``y``.
+        x_axis: image direction of the object's ``x`` axis (used by 65).
+        p_left, p_right: current image pushing points (px).
+        tool_left, tool_right: current image tool positions (px).
+        k_e: tracking gain (1/s).
+        x_F, y_F: tool-tip frame axes in the image (default image axes).
+        y_down: pixel convention (see module note).
+    """
+    G = np.asarray(G, dtype=float)
+    out = {}
+    for side, p, tool in (
+        ("left", p_left, tool_left),
+        ("right", p_right, tool_right),
+    ):
+        p = np.asarray(p, dtype=float)
+        v_point = pushing_point_velocity(
+            v=v, omega=omega, y=y_axis, r=p - G, y_down=y_down
+        )
+        v_track = tracking_velocity(
+            p_point=p, p_tool=tool, x_axis=x_axis, k_e=k_e, x_F=x_F, y_F=y_F
+        )
+        out[f"v_point_{side}"] = v_point
+        out[f"v_track_{side}"] = v_track
+        out[f"v_tool_{side}"] = tool_velocity(
+            v_point=v_point, v_track=v_track, x_F=x_F, y_F=y_F
+        )
+        out[f"e_{side}"] = np.asarray(tool, dtype=float) - p
+    return Allocation(**out)

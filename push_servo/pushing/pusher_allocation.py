@@ -1,0 +1,94 @@
+"""``PusherAllocation``: desired tool motion in the image (P1 eq. 5, 65-67)."""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from push_servo.pushing.allocation import allocate
+
+
+class PusherAllocation(LeafSystem):
+    """Desired image velocities of the two tool markers.
+
+    Implements P1 eq. (5) (the pushing points' velocities for the object's
+    ``(v, omega)``), eq. (65) (tracking of each pushing point along the
+    object's ``x`` axis, with ``e = p_tool - p_point``; see ``allocation``)
+    and eq. (66)-(67) (their sum in the tool-tip frame, by default the image
+    axes). Image pixels, ``v`` down.
+
+    .. pydrake_system::
+
+        name: PusherAllocation
+        input_ports:
+        - object_velocity
+        - object_frame
+        - pushing_points
+        - tool_left
+        - tool_right
+        output_ports:
+        - tool_velocity_left
+        - tool_velocity_right
+
+    Ports:
+
+    - ``object_velocity``: ``[v (px/s), omega (rad/s)]``, from
+      ``PolarController``.
+    - ``object_frame``: ``[u_G, v_G, y_u, y_v, x_u, x_v]``, likewise.
+    - ``pushing_points``: ``[u_L, v_L, u_R, v_R]`` in the current image.
+    - ``tool_left``, ``tool_right``: image position of each tool marker.
+    - ``tool_velocity_left``, ``tool_velocity_right``: eq. (66)-(67) (px/s);
+      zero if any input is not finite (e.g. no plan yet).
+    """
+
+    def __init__(self, *, k_e, x_F=(1.0, 0.0), y_F=(0.0, 1.0)):
+        """
+        Args:
+            k_e: tracking gain of eq. (65) (1/s).
+            x_F, y_F: the tool-tip frame axes in the image.
+        """
+        super().__init__()
+        self.set_name("pusher_allocation")
+        self._k_e = float(k_e)
+        self._x_F = np.asarray(x_F, float)
+        self._y_F = np.asarray(y_F, float)
+        self._ports = {
+            name: self.DeclareVectorInputPort(name, size)
+            for name, size in (
+                ("object_velocity", 2),
+                ("object_frame", 6),
+                ("pushing_points", 4),
+                ("tool_left", 2),
+                ("tool_right", 2),
+            )
+        }
+        self.DeclareVectorOutputPort(
+            "tool_velocity_left", 2, lambda c, o: self._calc(c, o, 0)
+        )
+        self.DeclareVectorOutputPort(
+            "tool_velocity_right", 2, lambda c, o: self._calc(c, o, 1)
+        )
+
+    def _calc(self, context, output, side):
+        values = {k: p.Eval(context) for k, p in self._ports.items()}
+        if not all(np.isfinite(v).all() for v in values.values()):
+            output.SetFromVector(np.zeros(2))
+            return
+        vel, frame, pts = (
+            values["object_velocity"],
+            values["object_frame"],
+            values["pushing_points"],
+        )
+        out = allocate(
+            v=vel[0],
+            omega=vel[1],
+            G=frame[0:2],
+            y_axis=frame[2:4],
+            x_axis=frame[4:6],
+            p_left=pts[0:2],
+            p_right=pts[2:4],
+            tool_left=values["tool_left"],
+            tool_right=values["tool_right"],
+            k_e=self._k_e,
+            x_F=self._x_F,
+            y_F=self._y_F,
+        )
+        output.SetFromVector(out.v_tool_left if side == 0 else out.v_tool_right)

@@ -1,0 +1,175 @@
+"""The PolarController system against the plain functions."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from push_servo.pushing.camera_model import PinholeCamera, look_at_rotation
+from push_servo.pushing.control_law import PolarGains, saturated_control
+from push_servo.pushing.polar_controller import PolarController
+from push_servo.pushing.polar_state import (
+    apply_homography,
+    canonical_corners,
+    object_homography,
+    polar_state_from_corners,
+)
+from push_servo.pushing.push_direction import choose_push_direction
+from push_servo.pushing.pushing_points import object_to_image
+
+SIZE = (0.40, 0.30)
+GAINS = PolarGains(0.2, 1.4, 0.6)
+
+
+def _corners(pose):
+    p = np.array([0.55, -0.75, 1.25])
+    cam = PinholeCamera(
+        R_WC=look_at_rotation(p_WC=p, p_WT=[0.55, 0.05, 0]),
+        p_WC=p,
+        focal_px=550.0,
+    )
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    pts = canonical_corners(size=SIZE) @ np.array([[c, -s], [s, c]]).T
+    return apply_homography(H=cam.plane_homography(), p=pts + pose[:2])
+
+
+TARGET = _corners(np.array([0.6, 0.0, 0.0]))
+START = _corners(np.array([0.4, 0.3, 0.6]))
+
+
+def _expected(corners, plan):
+    x_bar = polar_state_from_corners(
+        corners=corners, target_corners=TARGET, y_obj=plan.y_obj, size=SIZE
+    )
+    H = object_homography(corners=corners, size=SIZE)
+    pts = object_to_image(
+        H_IO=H, p=np.stack([plan.pushing.p_left, plan.pushing.p_right])
+    )
+    G = apply_homography(H=H, p=np.zeros(2))
+    r = np.linalg.norm(pts - G, axis=1)
+    cmd = saturated_control(x_bar=x_bar, gains=GAINS, r_left=r[0], r_right=r[1])
+    return x_bar, np.array([cmd.v, cmd.omega]), pts.ravel()
+
+
+def test_outputs_match_plain_functions():
+    dut = PolarController(
+        target_corners=TARGET, gains=GAINS, box_size=SIZE, mu=0.5
+    )
+    dut.set_name("polar_controller")
+    context = dut.CreateDefaultContext()
+    dut.get_input_port(0).FixValue(context, START.ravel())
+    dut.GetInputPort("box_valid").FixValue(context, [1.0])
+    plan = choose_push_direction(
+        corners=START, target_corners=TARGET, gains=GAINS, size=SIZE, mu=0.5
+    )
+    x_bar, vel, pts = _expected(START, plan)
+    np.testing.assert_allclose(
+        dut.GetOutputPort("polar_state").Eval(context), x_bar, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("object_velocity").Eval(context), vel, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("pushing_points").Eval(context), pts, atol=1e-9
+    )
+    frame = dut.GetOutputPort("object_frame").Eval(context)
+    assert np.linalg.norm(frame[2:4]) == pytest.approx(1.0)
+    assert dut.GetOutputPort("object_velocity").Eval(context)[0] > 0
+
+
+def test_plan_is_latched_on_the_first_valid_sample():
+    dut = PolarController(
+        target_corners=TARGET, gains=GAINS, box_size=SIZE, mu=0.5
+    )
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("box_corners").FixValue(context, START.ravel())
+    dut.GetInputPort("box_valid").FixValue(context, [1.0])
+    simulator = Simulator(dut, context)
+    simulator.AdvanceTo(0.05)
+    plan = context.get_discrete_state(0).get_value().copy()
+    assert plan[0] == 1.0
+    # A new sample is evaluated with the latched direction, not a new one.
+    moved = _corners(np.array([0.5, 0.1, 0.2]))
+    dut.GetInputPort("box_corners").FixValue(context, moved.ravel())
+    simulator.AdvanceTo(0.2)
+    np.testing.assert_array_equal(
+        context.get_discrete_state(0).get_value(), plan
+    )
+    x_expected = polar_state_from_corners(
+        corners=moved, target_corners=TARGET, y_obj=plan[1:3], size=SIZE
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("polar_state").Eval(context), x_expected, atol=1e-12
+    )
+
+
+def test_invalid_corners_hold_still_and_fixed_direction():
+    dut = PolarController(
+        target_corners=TARGET,
+        gains=GAINS,
+        box_size=SIZE,
+        mu=0.5,
+        y_obj=[0.0, -1.0],
+    )
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("box_corners").FixValue(context, START.ravel())
+    dut.GetInputPort("box_valid").FixValue(context, [0.0])
+    np.testing.assert_array_equal(
+        dut.GetOutputPort("object_velocity").Eval(context), [0.0, 0.0]
+    )
+    assert np.isnan(dut.GetOutputPort("polar_state").Eval(context)).all()
+    dut.GetInputPort("box_valid").FixValue(context, [1.0])
+    x = dut.GetOutputPort("polar_state").Eval(context)
+    ref = polar_state_from_corners(
+        corners=START, target_corners=TARGET, y_obj=[0.0, -1.0], size=SIZE
+    )
+    np.testing.assert_allclose(x, ref, atol=1e-12)
+
+
+def test_pusher_allocation_matches_plain_functions():
+    from push_servo.pushing.allocation import allocate
+    from push_servo.pushing.pusher_allocation import PusherAllocation
+
+    ctrl = PolarController(
+        target_corners=TARGET, gains=GAINS, box_size=SIZE, mu=0.5
+    )
+    c_ctx = ctrl.CreateDefaultContext()
+    ctrl.GetInputPort("box_corners").FixValue(c_ctx, START.ravel())
+    vel = ctrl.GetOutputPort("object_velocity").Eval(c_ctx)
+    frame = ctrl.GetOutputPort("object_frame").Eval(c_ctx)
+    pts = ctrl.GetOutputPort("pushing_points").Eval(c_ctx)
+
+    dut = PusherAllocation(k_e=2.0)
+    context = dut.CreateDefaultContext()
+    tool_l, tool_r = pts[:2] + [3.0, -1.0], pts[2:] + [-2.0, 0.5]
+    for name, value in (
+        ("object_velocity", vel),
+        ("object_frame", frame),
+        ("pushing_points", pts),
+        ("tool_left", tool_l),
+        ("tool_right", tool_r),
+    ):
+        dut.GetInputPort(name).FixValue(context, value)
+    ref = allocate(
+        v=vel[0],
+        omega=vel[1],
+        G=frame[:2],
+        y_axis=frame[2:4],
+        x_axis=frame[4:],
+        p_left=pts[:2],
+        p_right=pts[2:],
+        tool_left=tool_l,
+        tool_right=tool_r,
+        k_e=2.0,
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("tool_velocity_left").Eval(context), ref.v_tool_left
+    )
+    np.testing.assert_allclose(
+        dut.GetOutputPort("tool_velocity_right").Eval(context), ref.v_tool_right
+    )
+    dut.GetInputPort("pushing_points").FixValue(context, np.full(4, np.nan))
+    np.testing.assert_array_equal(
+        dut.GetOutputPort("tool_velocity_left").Eval(context), [0.0, 0.0]
+    )

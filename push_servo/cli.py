@@ -14,6 +14,7 @@ from push_servo.config_io import ConfigError
 # Sub-command name -> module with add_arguments(parser) and run(args).
 COMMANDS = {
     "scene": "push_servo.jobs.scene_job",
+    "kinematic": "push_servo.jobs.kinematic_job",
 }
 
 

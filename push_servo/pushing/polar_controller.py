@@ -37,6 +37,7 @@ class PolarController(LeafSystem):
         input_ports:
         - box_corners
         - box_valid
+        - plan (optional)
         output_ports:
         - polar_state
         - object_velocity
@@ -51,6 +52,9 @@ class PolarController(LeafSystem):
       the box's ``(+x, +y)``.
     - ``box_valid``: 1-vector, > 0.5 when the corners are valid (an
       unconnected port counts as valid).
+    - ``plan`` (optional): ``[status, y_obj (2), P_L (2), P_R (2)]`` in
+      object coordinates, made elsewhere (``PushSupervisor``); status 1 is
+      a plan, 0 none yet. When connected it replaces the internal latch.
     - ``polar_state``: ``[rho_bar (px), alpha_bar, phi_bar (rad)]``; NaN
       while no plan exists or the corners are invalid.
     - ``object_velocity``: ``[v (px/s), omega (rad/s)]``; zero while no
@@ -135,6 +139,11 @@ class PolarController(LeafSystem):
             )
         self._corners_port = self.DeclareVectorInputPort("box_corners", 8)
         self._valid_port = self.DeclareVectorInputPort("box_valid", 1)
+        # Optional: a plan made elsewhere (e.g. by a supervisor that knows
+        # which directions the arms reach): [status, y_obj (2), P_L (2),
+        # P_R (2)] in object coordinates, status 1 feasible, 0 none yet.
+        # When connected it replaces the internal latch.
+        self._plan_port = self.DeclareVectorInputPort("plan", _PLAN_SIZE)
         self._plan_index = self.DeclareDiscreteState(plan)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=update_period, offset_sec=0.0, update=self._latch
@@ -182,6 +191,9 @@ class PolarController(LeafSystem):
 
     def _current_plan(self, context):
         """The latched plan, or the one the next update would latch."""
+        if self._plan_port.HasValue(context):
+            plan = self._plan_port.Eval(context)
+            return plan if plan[0] != 0.0 else None
         plan = context.get_discrete_state(self._plan_index).get_value()
         if plan[0] != 0.0:
             return plan
@@ -194,6 +206,8 @@ class PolarController(LeafSystem):
 
     def _latch(self, context, discrete_state):
         plan = context.get_discrete_state(self._plan_index).get_value()
+        if self._plan_port.HasValue(context):
+            return EventStatus.Succeeded()
         if plan[0] == 0.0 and self._valid(context):
             discrete_state.get_mutable_vector(self._plan_index).SetFromVector(
                 self._plan_from(self._corners(context))

@@ -31,6 +31,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import ConstantVectorSource
 
 from push_servo.scene.box_model import box_sdf
+from push_servo.scene.occluder import Occluder
 from push_servo.scene.parsing import MakeParser
 from push_servo.scene.scenario import ArmConfig, Scenario
 from push_servo.scene.stereo_head import AddStereoHead
@@ -172,6 +173,19 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
         config=scenario.stereo_head,
         cameras_enabled=scenario.cameras_enabled,
     )
+    occluder = scenario.park.occluder
+    if occluder.stop > occluder.start:
+        panel = builder.AddSystem(
+            Occluder(scene_graph=scene_graph, config=occluder)
+        )
+        panel.set_name("occluder")
+        builder.Connect(
+            head_mount.GetOutputPort("X_WH"), panel.get_input_port()
+        )
+        builder.Connect(
+            panel.get_output_port(),
+            scene_graph.get_source_pose_port(panel.source_id),
+        )
     return Scene(
         plant=plant,
         scene_graph=scene_graph,

@@ -46,14 +46,14 @@ def _default_arms() -> list[ArmConfig]:
     return [
         ArmConfig(
             name="iiwa_left",
-            base_xy_yaw=[0.0, 0.35, 0.0],
-            q0=[0.1205, -0.036, 0.121, -1.8692, 0.0045, 1.3084, 0.0],
+            base_xy_yaw=[-0.15, 0.35, 0.0],
+            q0=[0.0865, 0.1629, 0.0777, -1.6574, -0.0129, 1.322, 0.0],
             tool="package://push_servo/tools/pusher_tool_left.sdf",
         ),
         ArmConfig(
             name="iiwa_right",
-            base_xy_yaw=[0.0, -0.35, 0.0],
-            q0=[-0.1205, -0.036, -0.121, -1.8692, -0.0045, 1.3084, 0.0],
+            base_xy_yaw=[-0.15, -0.35, 0.0],
+            q0=[-0.0865, 0.1629, -0.0777, -1.6574, 0.0129, 1.322, 0.0],
             tool="package://push_servo/tools/pusher_tool_right.sdf",
         ),
     ]
@@ -167,6 +167,53 @@ class TrackConfig:
 
 
 @dc.dataclass
+class OccluderConfig:
+    """A grey panel in front of the stereo head during [start, stop) (s),
+    hiding the box and the markers (feature loss, P2 sec. V)."""
+
+    start: float = 0.0
+    stop: float = 0.0
+    size: list[float] = dc.field(default_factory=lambda: [0.5, 0.4])
+    distance: float = 0.25
+
+
+@dc.dataclass
+class ParkConfig:
+    """The parking task: P1's law and gains, the supervisor's geometry.
+
+    Gains: P1 eq. (24)-(25) (image units: v in px/s) and eq. (65) ``k_e``.
+    ``mu`` is the nominal fingertip-box friction the planner assumes (eq.
+    59), ``delta_gamma_deg`` the pushing-point margin (eq. 60-61).
+    Distances are metres in the controller's nominal 3-D reconstruction.
+    The task ends when the image errors stay under ``rho_tol_px`` and
+    ``phi_tol_deg`` for ``settle_time`` seconds.
+    """
+
+    k_rho: float = 0.25
+    k_alpha: float = 1.4
+    k_phi: float = 0.6
+    k_e: float = 2.0
+    # Lower than the true 0.5 on purpose: the compliant, position-controlled
+    # pushers hold a push direction only close to the face normal.
+    mu: float = 0.1
+    delta_gamma_deg: float = 10.0
+    max_push_speed_px: float = 40.0
+    standoff: float = 0.06
+    clearance: float = 0.10
+    approach_speed: float = 0.15
+    contact_speed: float = 0.03
+    preload: float = 0.003
+    max_lead: float = 0.01
+    fingertip_radius: float = 0.02
+    rho_tol_px: float = 2.0
+    phi_tol_deg: float = 1.0
+    settle_time: float = 0.5
+    retreat: float = 0.06
+    arm_side_cone_deg: float = 75.0
+    occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)
+
+
+@dc.dataclass
 class Scenario:
     """One episode: the scene, the sensors and how long to simulate."""
 
@@ -181,6 +228,7 @@ class Scenario:
     recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     track: TrackConfig = dc.field(default_factory=TrackConfig)
+    park: ParkConfig = dc.field(default_factory=ParkConfig)
     duration: float = 5.0
     seed: int = 0
 

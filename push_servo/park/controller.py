@@ -1,0 +1,281 @@
+"""The parking controller: one sub-diagram behind the uncalibrated boundary.
+
+Its input ports are exactly what a robot on a real bench would have: the two
+colour images and the arms' joint states. Its construction takes the target
+image (rendered once, the box at its goal) and the nominal models
+(:class:`NominalModels`: the stereo rig off by a configurable error, the
+arms' kinematics with inertial parameters off by a configurable error, the
+box's rough size, a rough guess of the head's orientation). Nothing else
+crosses the boundary; ``tests/park/test_park_boundary.py`` asserts it.
+
+Inside (design.md's data flow): BoxFeatures and ToolFeatures on both
+images -> PushSupervisor (plan, phases) with PolarController (P1 eq. 6,
+24-25, 42-44) and PusherAllocation (P1 eq. 5, 65-67) -> per arm:
+ToolPointKinematics + StereoVisualSpace (P2 sec. II, eq. 15) ->
+AdaptiveVisualTorqueController (P2 sec. III) -> torques.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.sensors import ImageRgba8U
+
+from push_servo.config_io import ConfigError
+from push_servo.control.adaptive_controller import (
+    AdaptiveVisualTorqueController,
+)
+from push_servo.control.tool_kinematics import ToolPointKinematics
+from push_servo.park.supervisor import PushSupervisor, SupervisorModels
+from push_servo.perception.box_detection import detect_box_top
+from push_servo.perception.box_features import BoxFeatures
+from push_servo.perception.tool_features import ToolFeatures
+from push_servo.perception.validity import AllValid
+from push_servo.pushing.control_law import PolarGains
+from push_servo.pushing.polar_controller import PolarController
+from push_servo.pushing.pusher_allocation import PusherAllocation
+from push_servo.scene.scenario import ParkConfig
+from push_servo.stereo.rig import StereoRig
+from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
+from push_servo.stereo.visual_space import VirtualCameras
+
+SIDES = ("left", "right")
+
+
+@dc.dataclass
+class NominalArm:
+    """One arm as its controller knows it."""
+
+    name: str
+    plant: MultibodyPlant
+    theta_hat0: np.ndarray
+    q_nominal: np.ndarray
+    R_ClB_guess: np.ndarray
+
+
+@dc.dataclass
+class NominalModels:
+    """Everything the controller is given instead of calibration."""
+
+    rig: StereoRig
+    cameras: VirtualCameras
+    arms: list[NominalArm]
+    box_size: tuple[float, float]
+    camera_period: float
+    camera_offset: float
+    torque_period: float
+    rotation_window: int = 40
+
+
+class TargetNotFound(ConfigError):
+    """The target image does not show the box top (an impossible goal)."""
+
+
+def target_corners(*, target_image: ImageRgba8U) -> np.ndarray:
+    """The ordered box-top corners in the target image."""
+    rgb = np.asarray(target_image.data)[:, :, :3]
+    detection = detect_box_top(rgb=rgb)
+    if not detection.valid:
+        raise TargetNotFound(
+            "the goal pose does not put the box top in view of the left "
+            f"camera ({detection.reason})"
+        )
+    return detection.corners
+
+
+def BuildParkController(
+    *,
+    target_image: ImageRgba8U,
+    nominal: NominalModels,
+    config: ParkConfig,
+) -> Diagram:
+    """The controller sub-diagram (see the module docstring).
+
+    Input ports: ``left_image``, ``right_image``, ``{arm}_state``.
+    Output ports: ``{arm}_torque``, and for logs and plots ``phase``,
+    ``polar_state``, ``object_velocity``, ``pushing_points``, ``plan``,
+    ``box_corners``, ``{arm}_marker`` (left image), ``{arm}_X_s``,
+    ``{arm}_X_sd``, ``{arm}_R_ClB`` (the rotation estimate).
+    """
+    builder = DiagramBuilder()
+    names = [arm.name for arm in nominal.arms]
+    period, offset = nominal.camera_period, nominal.camera_offset
+
+    box, tools = {}, {}
+    for side in SIDES:
+        box[side] = builder.AddSystem(BoxFeatures(period=period, offset=offset))
+        box[side].set_name(f"{side}_box_features")
+        tools[side] = builder.AddSystem(
+            ToolFeatures(names=names, period=period, offset=offset)
+        )
+        tools[side].set_name(f"{side}_tool_features")
+        image = builder.ExportInput(box[side].get_input_port(), f"{side}_image")
+        builder.ConnectInput(image, tools[side].get_input_port())
+
+    corners_T = target_corners(target_image=target_image)
+    polar = builder.AddSystem(
+        PolarController(
+            target_corners=corners_T,
+            gains=PolarGains(
+                k_rho=config.k_rho, k_alpha=config.k_alpha, k_phi=config.k_phi
+            ),
+            box_size=nominal.box_size,
+            mu=config.mu,
+            delta_gamma=np.deg2rad(config.delta_gamma_deg),
+            update_period=period,
+        )
+    )
+    builder.Connect(
+        box["left"].GetOutputPort("corners"), polar.GetInputPort("box_corners")
+    )
+    builder.Connect(
+        box["left"].GetOutputPort("valid"), polar.GetInputPort("box_valid")
+    )
+
+    allocation = builder.AddSystem(PusherAllocation(k_e=config.k_e))
+    for name in ("object_velocity", "object_frame", "pushing_points"):
+        builder.Connect(
+            polar.GetOutputPort(name), allocation.GetInputPort(name)
+        )
+
+    supervisor = builder.AddSystem(
+        PushSupervisor(
+            arms=tuple(names),
+            models=SupervisorModels(
+                rig=nominal.rig,
+                cameras=nominal.cameras,
+                target_corners=corners_T,
+                box_size=nominal.box_size,
+            ),
+            config=config,
+            period=period,
+            offset=offset + 0.002,
+        )
+    )
+    for side in SIDES:
+        builder.Connect(
+            box[side].GetOutputPort("corners"),
+            supervisor.GetInputPort(f"box_corners_{side}"),
+        )
+        builder.Connect(
+            box[side].GetOutputPort("valid"),
+            supervisor.GetInputPort(f"box_valid_{side}"),
+        )
+        builder.Connect(
+            supervisor.GetOutputPort(f"tool_{side}"),
+            allocation.GetInputPort(f"tool_{side}"),
+        )
+        builder.Connect(
+            allocation.GetOutputPort(f"tool_velocity_{side}"),
+            supervisor.GetInputPort(f"tool_velocity_{side}"),
+        )
+    for name in ("polar_state", "pushing_points", "object_frame"):
+        builder.Connect(
+            polar.GetOutputPort(name), supervisor.GetInputPort(name)
+        )
+    builder.Connect(
+        supervisor.GetOutputPort("plan"), polar.GetInputPort("plan")
+    )
+
+    for arm in nominal.arms:
+        n = arm.name
+        marker_valid = builder.AddSystem(AllValid(num_inputs=2))
+        marker_valid.set_name(f"{n}_marker_valid")
+        for i, side in enumerate(SIDES):
+            builder.Connect(
+                tools[side].GetOutputPort(f"{n}_marker_valid"),
+                marker_valid.get_input_port(i),
+            )
+        fk = builder.AddSystem(ToolPointKinematics(plant=arm.plant))
+        fk.set_name(f"{n}_tool_point_kinematics")
+        state = builder.ExportInput(fk.get_input_port(), f"{n}_state")
+        stereo = builder.AddSystem(
+            StereoVisualSpace(
+                rig=nominal.rig,
+                cameras=nominal.cameras,
+                period=period,
+                offset=offset + 0.001,
+                window_length=nominal.rotation_window,
+                initial_R_ClW=arm.R_ClB_guess,
+            )
+        )
+        stereo.set_name(f"{n}_stereo_visual_space")
+        builder.Connect(
+            tools["left"].GetOutputPort(f"{n}_marker"),
+            stereo.GetInputPort("left_pixel"),
+        )
+        builder.Connect(
+            tools["right"].GetOutputPort(f"{n}_marker"),
+            stereo.GetInputPort("right_pixel"),
+        )
+        builder.Connect(
+            marker_valid.get_output_port(), stereo.GetInputPort("pixel_valid")
+        )
+        builder.Connect(fk.get_output_port(), stereo.GetInputPort("p_WT"))
+        builder.Connect(
+            tools["left"].GetOutputPort(f"{n}_marker"),
+            supervisor.GetInputPort(f"marker_pixel_{n}"),
+        )
+        builder.Connect(
+            marker_valid.get_output_port(),
+            supervisor.GetInputPort(f"marker_valid_{n}"),
+        )
+        builder.Connect(
+            stereo.GetOutputPort("p_ClT"), supervisor.GetInputPort(f"p_ClT_{n}")
+        )
+        servo_valid = builder.AddSystem(AllValid(num_inputs=2))
+        servo_valid.set_name(f"{n}_servo_enable")
+        builder.Connect(
+            stereo.GetOutputPort("valid"), servo_valid.get_input_port(0)
+        )
+        builder.Connect(
+            supervisor.GetOutputPort(f"enable_{n}"),
+            servo_valid.get_input_port(1),
+        )
+        controller = builder.AddSystem(
+            AdaptiveVisualTorqueController(
+                plant=arm.plant,
+                model_instance=arm.plant.GetModelInstanceByName(n),
+                frame_F=arm.plant.GetFrameByName("marker"),
+                p_FT=(0.0, 0.0, 0.0),
+                period=nominal.torque_period,
+                theta_hat_initial=arm.theta_hat0,
+                q_nominal=arm.q_nominal,
+            )
+        )
+        controller.set_name(f"{n}_adaptive_controller")
+        builder.ConnectInput(state, controller.GetInputPort("arm_state"))
+        builder.Connect(
+            stereo.GetOutputPort("X_s"), controller.GetInputPort("X_s")
+        )
+        builder.Connect(
+            servo_valid.get_output_port(), controller.GetInputPort("X_s_valid")
+        )
+        builder.Connect(
+            stereo.GetOutputPort("J_img"), controller.GetInputPort("J_img")
+        )
+        builder.Connect(
+            supervisor.GetOutputPort(f"X_sd_{n}"),
+            controller.GetInputPort("X_sd"),
+        )
+        builder.Connect(
+            supervisor.GetOutputPort(f"Xdot_sd_{n}"),
+            controller.GetInputPort("Xdot_sd"),
+        )
+        builder.ExportOutput(controller.GetOutputPort("tau"), f"{n}_torque")
+        builder.ExportOutput(
+            tools["left"].GetOutputPort(f"{n}_marker"), f"{n}_marker"
+        )
+        builder.ExportOutput(stereo.GetOutputPort("X_s"), f"{n}_X_s")
+        builder.ExportOutput(supervisor.GetOutputPort(f"X_sd_{n}"), f"{n}_X_sd")
+        builder.ExportOutput(stereo.GetOutputPort("R_ClW"), f"{n}_R_ClB")
+
+    builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
+    for name in ("polar_state", "object_velocity", "pushing_points"):
+        builder.ExportOutput(polar.GetOutputPort(name), name)
+    builder.ExportOutput(supervisor.GetOutputPort("plan"), "plan")
+    builder.ExportOutput(box["left"].GetOutputPort("corners"), "box_corners")
+    diagram = builder.Build()
+    diagram.set_name("park_controller")
+    return diagram

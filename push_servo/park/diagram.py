@@ -1,0 +1,208 @@
+"""The parking diagram: the scene, the stereo head and the controller.
+
+:func:`BuildParkDiagram` plays the bench: it renders the target image once
+(the box at its goal, arms at home), makes the nominal models with their
+configured errors, and wires :func:`BuildParkController` between the
+cameras and the arms. Loggers record what the controller outputs and, for
+scoring and plots only, the true plant state.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.geometry import Meshcat, MeshcatVisualizer
+from pydrake.math import RotationMatrix
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.sensors import ImageRgba8U
+
+from push_servo.control.regressor import perturb_parameters, true_parameters
+from push_servo.park.controller import (
+    BuildParkController,
+    NominalArm,
+    NominalModels,
+)
+from push_servo.perception.sampling import camera_sampling
+from push_servo.scene.builder import (
+    AddMeshcat,
+    AddScene,
+    BuildSceneDiagram,
+    MakeArmControlPlant,
+    X_WBase,
+)
+from push_servo.scene.scenario import Scenario
+from push_servo.scene.stereo_head import camera_configs, stereo_camera_poses
+from push_servo.stereo.nominal_model import nominal_rig, virtual_cameras
+
+LOG_PERIOD = 0.04
+
+
+def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
+    """The left camera's image of the box at its goal, arms at home."""
+    goal = dc.replace(
+        scenario,
+        box=dc.replace(scenario.box, start=list(scenario.box.goal)),
+        park=dc.replace(
+            scenario.park,
+            occluder=dc.replace(scenario.park.occluder, start=0, stop=0),
+        ),
+    )
+    built = BuildSceneDiagram(scenario=goal)
+    context = built.diagram.CreateDefaultContext()
+    camera = built.diagram.GetSubsystemByName("left_camera")
+    image = camera.color_image_output_port().Eval(
+        camera.GetMyContextFromRoot(context)
+    )
+    copy = ImageRgba8U(image.width(), image.height())
+    copy.mutable_data[:] = image.data
+    return copy
+
+
+def rotation_guess(
+    *, R_true: RotationMatrix, error_deg: float, rng: np.random.Generator
+) -> np.ndarray:
+    """A rough guess of a rotation: the truth turned by ``error_deg`` about
+    a random axis (the bench's eyeballed head orientation)."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    R = RotationMatrix(AngleAxis(np.deg2rad(error_deg), axis)) @ R_true
+    return R.matrix()
+
+
+def make_nominal_models(
+    *, scenario: Scenario, rng: np.random.Generator
+) -> NominalModels:
+    """The nominal models with the scenario's errors (see NominalModels)."""
+    head = scenario.stereo_head
+    rig = nominal_rig(config=head, error=scenario.controller.rig_error, rng=rng)
+    X_WL, _ = stereo_camera_poses(config=head)
+    arms = []
+    for arm in scenario.arms:
+        plant = MakeArmControlPlant(arm_config=arm)
+        instance = plant.GetModelInstanceByName(arm.name)
+        theta = true_parameters(
+            plant=plant,
+            context=plant.CreateDefaultContext(),
+            model_instance=instance,
+        )
+        theta_hat0 = perturb_parameters(
+            theta=theta,
+            rng=rng,
+            error=scenario.controller.inertia_error,
+            num_bodies=plant.num_bodies() - 1,
+        )
+        X_WB = X_WBase(xy_yaw=arm.base_xy_yaw)
+        R_ClB = X_WL.rotation().inverse() @ X_WB.rotation()
+        arms.append(
+            NominalArm(
+                name=arm.name,
+                plant=plant,
+                theta_hat0=theta_hat0,
+                q_nominal=np.asarray(arm.q0, float),
+                R_ClB_guess=rotation_guess(
+                    R_true=R_ClB,
+                    error_deg=scenario.controller.rotation_prior_error_deg,
+                    rng=rng,
+                ),
+            )
+        )
+    left, _ = camera_configs(config=head)
+    period, offset = camera_sampling(camera=left)
+    return NominalModels(
+        rig=rig,
+        cameras=virtual_cameras(rig=rig),
+        arms=arms,
+        box_size=tuple(scenario.box.size[:2]),
+        camera_period=period,
+        camera_offset=offset,
+        torque_period=scenario.controller.torque_period,
+        rotation_window=scenario.controller.rotation_window,
+    )
+
+
+@dc.dataclass
+class ParkDiagram:
+    diagram: Diagram
+    scenario: Scenario
+    scene: object
+    controller: Diagram
+    logs: dict[str, VectorLogSink]
+    visualizer: MeshcatVisualizer | None
+    target_image: ImageRgba8U
+
+
+def BuildParkDiagram(
+    *, scenario: Scenario, meshcat: Meshcat | None = None
+) -> ParkDiagram:
+    """The parking diagram for a two-arm scenario with the box."""
+    if len(scenario.arms) != 2 or not scenario.box.enabled:
+        raise ValueError("the park scenario needs two arms and the box")
+    rng = np.random.default_rng(scenario.seed)
+    target_image = render_target_image(scenario=scenario)
+    nominal = make_nominal_models(scenario=scenario, rng=rng)
+    builder = DiagramBuilder()
+    scene = AddScene(builder=builder, scenario=scenario)
+    controller = builder.AddSystem(
+        BuildParkController(
+            target_image=target_image, nominal=nominal, config=scenario.park
+        )
+    )
+    for side in ("left", "right"):
+        builder.Connect(
+            scene.images[side], controller.GetInputPort(f"{side}_image")
+        )
+    plant = scene.plant
+    for arm in scene.arms:
+        name = arm.config.name
+        builder.Connect(
+            plant.get_state_output_port(arm.iiwa),
+            controller.GetInputPort(f"{name}_state"),
+        )
+        builder.Connect(
+            controller.GetOutputPort(f"{name}_torque"),
+            plant.get_actuation_input_port(arm.iiwa),
+        )
+    logs = {
+        "plant_state": LogVectorOutput(
+            plant.get_state_output_port(), builder, LOG_PERIOD
+        )
+    }
+    for i in range(controller.num_output_ports()):
+        port = controller.get_output_port(i)
+        logs[port.get_name()] = LogVectorOutput(port, builder, LOG_PERIOD)
+    for name, log in logs.items():
+        log.set_name(f"log_{name}")
+    visualizer = None
+    if meshcat is not None:
+        visualizer = AddMeshcat(
+            builder=builder, scene=scene, scenario=scenario, meshcat=meshcat
+        )
+    diagram = builder.Build()
+    diagram.set_name("push_servo_park")
+    return ParkDiagram(
+        diagram=diagram,
+        scenario=scenario,
+        scene=scene,
+        controller=controller,
+        logs=logs,
+        visualizer=visualizer,
+        target_image=target_image,
+    )
+
+
+def box_pose_errors(*, plant, plant_context, scenario: Scenario):
+    """Ground truth, for scoring: (position error m, yaw error deg, tilt
+    deg) of the box against its goal."""
+    X_WB = plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("box"))
+    x, y, yaw = scenario.box.goal
+    p_err = np.linalg.norm(X_WB.translation()[:2] - [x, y])
+    R = X_WB.rotation().matrix()
+    yaw_now = np.arctan2(R[1, 0], R[0, 0])
+    yaw_err = np.rad2deg(
+        np.arctan2(
+            np.sin(yaw_now - np.deg2rad(yaw)), np.cos(yaw_now - np.deg2rad(yaw))
+        )
+    )
+    tilt = np.rad2deg(np.arccos(np.clip(R[2, 2], -1, 1)))
+    return float(p_err), float(yaw_err), float(tilt)

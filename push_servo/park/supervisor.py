@@ -1,0 +1,582 @@
+"""``PushSupervisor``: plans the push and sequences the two arms.
+
+The supervisor turns P1's image-space pushing (the polar law and pusher
+allocation) into desired tool-marker trajectories in P2's 3-D visual space,
+which the adaptive torque controllers track. It sees only what the
+controller may see: feature pixels, the controllers' own triangulated
+marker positions and the nominal stereo model.
+
+Phases (``Phase``):
+
+- ``WAIT``: until the box (in both images) and both markers are seen.
+- Plan (at the first complete frame): the push direction of least
+  Lyapunov cost among the pushable directions (P1 sec. 4, eq. 55-59,
+  ``choose_push_direction``) whose pushed face looks towards the arms
+  (the arms stand on that side of the box: the pushed face's outward
+  normal, in the image, lies within ``arm_side_cone_deg`` of the direction
+  from the box centre to the arms' markers). The pushing points (sec. 5)
+  are latched in object-fixed coordinates and each is given to the arm
+  whose marker is nearer. The top plane is fitted to the triangulated
+  corners (``top_plane``).
+- ``ABOVE``, ``DOWN``, ``CONTACT``: each marker moves in straight lines (in
+  the nominal 3-D reconstruction, minimum-jerk timing) to a point
+  ``clearance`` above and ``standoff`` behind its pushing point, down to
+  the top plane, then forward until the fingertip touches the face: the
+  marker on the top plane at the pushing point's pixel, less the fingertip
+  radius, plus a small ``preload``.
+- ``PUSH``: each arm's desired marker point moves with its pusher's
+  velocity from ``PusherAllocation`` (P1 eq. 5, 65-67), lifted from the left
+  image to the top plane; its lead over the contact point (the pushing
+  point, which moves with the box) is kept between ``preload`` and
+  ``max_lead``, so the tool presses on the face and follows it.
+- ``RETREAT``: once the image errors stay under ``rho_tol_px`` and
+  ``phi_tol_deg`` for ``settle_time``, the markers back off and rise.
+- ``DONE``.
+
+When a feature is lost (box or a marker in either image) both arms hold
+still (``enable`` = 0) and the phase clock stops; it resumes when the
+features return (P2 sec. V).
+
+The supervisor updates at the camera rate, just after the feature systems;
+its desired positions are continuous in time between updates.
+"""
+
+import dataclasses as dc
+import enum
+import math
+
+import numpy as np
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from push_servo.park.top_plane import Plane, fit_top_plane, lift_pixel
+from push_servo.pushing.control_law import PolarGains
+from push_servo.pushing.polar_state import (
+    object_frame_in_image,
+    object_homography,
+)
+from push_servo.pushing.push_direction import choose_push_direction
+from push_servo.pushing.pushing_points import object_to_image
+from push_servo.scene.scenario import ParkConfig
+from push_servo.stereo.rig import StereoRig
+from push_servo.stereo.visual_space import (
+    VirtualCameras,
+    to_visual_frame,
+    visual_position,
+)
+
+
+class Phase(enum.IntEnum):
+    WAIT = 0
+    ABOVE = 1
+    DOWN = 2
+    CONTACT = 3
+    PUSH = 4
+    RETREAT = 5
+    DONE = 6
+    FAILED = 7
+
+
+def min_jerk(s: float) -> tuple[float, float]:
+    """Minimum-jerk profile and its derivative for s in [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4
+
+
+def arms_side_predicate(
+    *, H_IO: np.ndarray, p_arms: np.ndarray, cone_deg: float
+):
+    """A ``reachable(y_obj, p_left, p_right)`` predicate: the pushed face
+    (outward normal -y) looks towards the arms' markers in the image."""
+    G = object_to_image(H_IO=H_IO, p=np.zeros(2))
+    towards = np.mean(p_arms, axis=0) - G
+    towards /= np.linalg.norm(towards)
+    cos_cone = math.cos(math.radians(cone_deg))
+
+    def reachable(*, y_obj, p_left=None, p_right=None, **_):
+        _, y_img = object_frame_in_image(H_IO=H_IO, y_obj=np.asarray(y_obj))
+        return float(-y_img @ towards) >= cos_cone
+
+    return reachable
+
+
+# Layout of the per-arm state: segment start, end (3 each), t0, duration;
+# push point (3); desired velocity (3); assigned pusher (0 left, 1 right).
+_ARM = dict(
+    p0=slice(0, 3),
+    p1=slice(3, 6),
+    t0=6,
+    T=7,
+    pd=slice(8, 11),
+    vd=slice(11, 14),
+    pusher=14,
+)
+_ARM_SIZE = 15
+# Global state: phase, phase clock, clock at the last update, plane n (3),
+# d, settle timer, plan (7), enabled, y3 (3), time of the last update.
+_G = dict(
+    phase=0,
+    clock=1,
+    plane_n=slice(2, 5),
+    plane_d=5,
+    settle=6,
+    plan=slice(7, 14),
+    enabled=14,
+    y3=slice(15, 18),
+    t_last=18,
+)
+_G_SIZE = 19
+
+
+@dc.dataclass
+class SupervisorModels:
+    """What the supervisor is given: nominal models, no calibration."""
+
+    rig: StereoRig
+    cameras: VirtualCameras
+    target_corners: np.ndarray
+    box_size: tuple[float, float]
+
+
+class PushSupervisor(LeafSystem):
+    """Plans the push and sequences the arms (see the module docstring).
+
+    .. pydrake_system::
+
+        name: PushSupervisor
+        input_ports:
+        - box_corners_left
+        - box_valid_left
+        - box_corners_right
+        - box_valid_right
+        - marker_pixel_{arm} (one per arm)
+        - marker_valid_{arm}
+        - p_ClT_{arm}
+        - polar_state
+        - pushing_points
+        - object_frame
+        - tool_velocity_left
+        - tool_velocity_right
+        output_ports:
+        - plan
+        - tool_left
+        - tool_right
+        - X_sd_{arm}
+        - Xdot_sd_{arm}
+        - enable_{arm}
+        - phase
+
+    ``tool_left`` / ``tool_right`` route the markers of the arms that push
+    the left and right pushing points to ``PusherAllocation``, whose
+    ``tool_velocity_left`` / ``_right`` come back.
+    """
+
+    def __init__(
+        self,
+        *,
+        arms: tuple[str, str],
+        models: SupervisorModels,
+        config: ParkConfig,
+        period: float,
+        offset: float,
+    ):
+        super().__init__()
+        self.set_name("push_supervisor")
+        self._arms = tuple(arms)
+        self._models = models
+        self._config = config
+        self._period = period
+        self._gains = PolarGains(
+            k_rho=config.k_rho, k_alpha=config.k_alpha, k_phi=config.k_phi
+        )
+        self._in = {}
+        for side in ("left", "right"):
+            self._in[f"box_corners_{side}"] = self.DeclareVectorInputPort(
+                f"box_corners_{side}", 8
+            )
+            self._in[f"box_valid_{side}"] = self.DeclareVectorInputPort(
+                f"box_valid_{side}", 1
+            )
+        for arm in self._arms:
+            for name, size in (
+                ("marker_pixel", 2),
+                ("marker_valid", 1),
+                ("p_ClT", 3),
+            ):
+                key = f"{name}_{arm}"
+                self._in[key] = self.DeclareVectorInputPort(key, size)
+        for name, size in (
+            ("polar_state", 3),
+            ("pushing_points", 4),
+            ("object_frame", 6),
+            ("tool_velocity_left", 2),
+            ("tool_velocity_right", 2),
+        ):
+            self._in[name] = self.DeclareVectorInputPort(name, size)
+
+        self._global = self.DeclareDiscreteState(_G_SIZE)
+        self._arm_state = {
+            arm: self.DeclareDiscreteState(_ARM_SIZE) for arm in self._arms
+        }
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=period, offset_sec=offset, update=self._update
+        )
+        state = {self.xd_ticket(), self.time_ticket()}
+        self.DeclareVectorOutputPort(
+            "plan", 7, self._calc_plan, prerequisites_of_calc=state
+        )
+        self.DeclareVectorOutputPort(
+            "phase", 1, self._calc_phase, prerequisites_of_calc=state
+        )
+        markers = {
+            self.input_port_ticket(self._in[f"marker_pixel_{arm}"].get_index())
+            for arm in self._arms
+        }
+        for pusher, side in enumerate(("left", "right")):
+            self.DeclareVectorOutputPort(
+                f"tool_{side}",
+                2,
+                self._make_tool_calc(pusher),
+                prerequisites_of_calc=state | markers,
+            )
+        for arm in self._arms:
+            self.DeclareVectorOutputPort(
+                f"X_sd_{arm}",
+                3,
+                self._make_desired_calc(arm, velocity=False),
+                prerequisites_of_calc=state,
+            )
+            self.DeclareVectorOutputPort(
+                f"Xdot_sd_{arm}",
+                3,
+                self._make_desired_calc(arm, velocity=True),
+                prerequisites_of_calc=state,
+            )
+            self.DeclareVectorOutputPort(
+                f"enable_{arm}",
+                1,
+                self._calc_enable,
+                prerequisites_of_calc=state,
+            )
+
+    # -- helpers -----------------------------------------------------------
+
+    def _eval(self, context, name):
+        return np.asarray(self._in[name].Eval(context), float)
+
+    def _visual(self, p_Cl):
+        cameras = self._models.cameras
+        return visual_position(
+            cameras=cameras, p_VQ=to_visual_frame(cameras=cameras, p_ClQ=p_Cl)
+        )
+
+    def _plane(self, g) -> Plane:
+        return Plane(n=g[_G["plane_n"]], d=float(g[_G["plane_d"]]))
+
+    def _features_ok(self, context) -> bool:
+        names = ["box_valid_left", "box_valid_right"] + [
+            f"marker_valid_{arm}" for arm in self._arms
+        ]
+        return all(self._eval(context, n)[0] > 0.5 for n in names)
+
+    def _desired(self, context, arm):
+        """Desired marker position and velocity (nominal 3-D, Cl frame)."""
+        g = context.get_discrete_state(self._global).get_value()
+        a = context.get_discrete_state(self._arm_state[arm]).get_value()
+        phase = Phase(int(g[_G["phase"]]))
+        dt = context.get_time() - g[_G["t_last"]]
+        if g[_G["enabled"]] < 0.5:
+            dt = 0.0
+        if phase == Phase.PUSH:
+            return a[_ARM["pd"]] + a[_ARM["vd"]] * dt, a[_ARM["vd"]]
+        clock = g[_G["clock"]] + dt
+        T = max(a[_ARM["T"]], 1e-6)
+        s, ds = min_jerk((clock - a[_ARM["t0"]]) / T)
+        if clock - a[_ARM["t0"]] >= T:
+            ds = 0.0
+        p0, p1 = a[_ARM["p0"]], a[_ARM["p1"]]
+        return p0 + s * (p1 - p0), ds / T * (p1 - p0)
+
+    def _make_desired_calc(self, arm, *, velocity):
+        def calc(context, output):
+            p, pdot = self._desired(context, arm)
+            if not np.all(np.isfinite(p)) or not np.any(p):
+                output.SetFromVector(np.zeros(3))
+                return
+            if not velocity:
+                output.SetFromVector(self._visual(p))
+                return
+            h = 1e-4
+            output.SetFromVector(
+                (self._visual(p + h * pdot) - self._visual(p - h * pdot))
+                / (2 * h)
+            )
+
+        return calc
+
+    def _make_tool_calc(self, pusher):
+        def calc(context, output):
+            for arm in self._arms:
+                a = context.get_discrete_state(self._arm_state[arm])
+                if int(a.get_value()[_ARM["pusher"]]) == pusher:
+                    output.SetFromVector(
+                        self._eval(context, f"marker_pixel_{arm}")
+                    )
+                    return
+            output.SetFromVector(np.zeros(2))
+
+        return calc
+
+    def _calc_plan(self, context, output):
+        g = context.get_discrete_state(self._global).get_value()
+        output.SetFromVector(g[_G["plan"]])
+
+    def _calc_phase(self, context, output):
+        g = context.get_discrete_state(self._global).get_value()
+        output.SetFromVector([g[_G["phase"]]])
+
+    def _calc_enable(self, context, output):
+        g = context.get_discrete_state(self._global).get_value()
+        phase = Phase(int(g[_G["phase"]]))
+        on = g[_G["enabled"]] > 0.5 and phase not in (Phase.WAIT,)
+        output.SetFromVector([1.0 if on else 0.0])
+
+    # -- the update --------------------------------------------------------
+
+    def _update(self, context, discrete_state):
+        g = np.array(context.get_discrete_state(self._global).get_value())
+        arm_state = {
+            arm: np.array(
+                context.get_discrete_state(self._arm_state[arm]).get_value()
+            )
+            for arm in self._arms
+        }
+        t = context.get_time()
+        ok = self._features_ok(context)
+        phase = Phase(int(g[_G["phase"]]))
+        # Advance the phase clock only while the features are seen.
+        if g[_G["enabled"]] > 0.5:
+            g[_G["clock"]] += t - g[_G["t_last"]]
+        g[_G["t_last"]] = t
+        g[_G["enabled"]] = 1.0 if ok else 0.0
+        clock = g[_G["clock"]]
+        if ok:
+            if phase == Phase.WAIT:
+                phase = self._plan(context, g, arm_state)
+            elif phase in (Phase.ABOVE, Phase.DOWN, Phase.CONTACT):
+                if all(
+                    clock >= a[_ARM["t0"]] + a[_ARM["T"]] + 0.3
+                    for a in arm_state.values()
+                ):
+                    phase = self._next_move(context, g, arm_state, phase)
+            elif phase == Phase.PUSH:
+                phase = self._push(context, g, arm_state)
+            elif phase == Phase.RETREAT:
+                if all(
+                    clock >= a[_ARM["t0"]] + a[_ARM["T"]]
+                    for a in arm_state.values()
+                ):
+                    phase = Phase.DONE
+        g[_G["phase"]] = float(phase)
+        discrete_state.get_mutable_vector(self._global).SetFromVector(g)
+        for arm in self._arms:
+            discrete_state.get_mutable_vector(
+                self._arm_state[arm]
+            ).SetFromVector(arm_state[arm])
+        return EventStatus.Succeeded()
+
+    def _segment(self, a, *, start, end, clock, speed):
+        a[_ARM["p0"]] = start
+        a[_ARM["p1"]] = end
+        a[_ARM["t0"]] = clock
+        distance = float(np.linalg.norm(np.asarray(end) - start))
+        a[_ARM["T"]] = max(0.5, 1.875 * distance / speed)
+
+    def _target(self, context, g, *, q_obj, height=0.0):
+        """The nominal 3-D point above object-fixed top-face point q_obj.
+
+        The object coordinates are metric (the box's nominal size), and the
+        homography of the current corners maps them into the image exactly
+        (no calibration); the pixel is lifted to the nominal top plane.
+        """
+        corners = self._eval(context, "box_corners_left").reshape(4, 2)
+        H_IO = object_homography(corners=corners, size=self._models.box_size)
+        uv = object_to_image(H_IO=H_IO, p=np.asarray(q_obj, float))
+        return (
+            lift_pixel(
+                rig=self._models.rig, plane=self._plane(g), uv=uv, height=height
+            ),
+            uv,
+        )
+
+    def _arm_point(self, g, a, *, behind):
+        """Object-fixed point ``behind`` metres behind the arm's pushing
+        point along the push direction (negative: into the face)."""
+        plan = g[_G["plan"]]
+        y_obj = plan[1:3]
+        pusher = int(a[_ARM["pusher"]])
+        P_obj = plan[3 + 2 * pusher : 5 + 2 * pusher]
+        return P_obj - behind * y_obj
+
+    def _plan(self, context, g, arm_state) -> Phase:
+        models, config = self._models, self._config
+        corners = self._eval(context, "box_corners_left").reshape(4, 2)
+        H_IO = object_homography(corners=corners, size=models.box_size)
+        p_arms = np.array(
+            [self._eval(context, f"marker_pixel_{arm}") for arm in self._arms]
+        )
+        choice = choose_push_direction(
+            corners=corners,
+            target_corners=models.target_corners,
+            gains=self._gains,
+            size=models.box_size,
+            mu=config.mu,
+            delta_gamma=math.radians(config.delta_gamma_deg),
+            reachable=arms_side_predicate(
+                H_IO=H_IO, p_arms=p_arms, cone_deg=config.arm_side_cone_deg
+            ),
+        )
+        if not choice.feasible or choice.pushing is None:
+            g[_G["plan"]] = [-1.0] + [math.nan] * 6
+            return Phase.FAILED
+        g[_G["plan"]] = np.concatenate(
+            [[1.0], choice.y_obj, choice.pushing.p_left, choice.pushing.p_right]
+        )
+        plane, _ = fit_top_plane(
+            rig=models.rig,
+            corners_left=corners,
+            corners_right=self._eval(context, "box_corners_right"),
+        )
+        g[_G["plane_n"]] = plane.n
+        g[_G["plane_d"]] = plane.d
+        # Give each pushing point to the nearer arm (in the image).
+        p_img = object_to_image(
+            H_IO=H_IO,
+            p=np.stack([choice.pushing.p_left, choice.pushing.p_right]),
+        )
+        straight = np.linalg.norm(p_img[0] - p_arms[0]) + np.linalg.norm(
+            p_img[1] - p_arms[1]
+        )
+        crossed = np.linalg.norm(p_img[1] - p_arms[0]) + np.linalg.norm(
+            p_img[0] - p_arms[1]
+        )
+        order = (0, 1) if straight <= crossed else (1, 0)
+        for arm, pusher in zip(self._arms, order, strict=True):
+            arm_state[arm][_ARM["pusher"]] = pusher
+        config = self._config
+        for arm in self._arms:
+            a = arm_state[arm]
+            behind = config.fingertip_radius + config.standoff
+            above, _ = self._target(
+                context,
+                g,
+                q_obj=self._arm_point(g, a, behind=behind),
+                height=config.clearance,
+            )
+            start = self._eval(context, f"p_ClT_{arm}")
+            self._segment(
+                a,
+                start=start,
+                end=above,
+                clock=g[_G["clock"]],
+                speed=config.approach_speed,
+            )
+        return Phase.ABOVE
+
+    def _next_move(self, context, g, arm_state, phase) -> Phase:
+        config = self._config
+        for arm in self._arms:
+            a = arm_state[arm]
+            if phase == Phase.ABOVE:
+                behind = config.fingertip_radius + config.standoff
+                speed = config.approach_speed
+            elif phase == Phase.DOWN:
+                behind = config.fingertip_radius - config.preload
+                speed = config.contact_speed
+            else:
+                a[_ARM["pd"]] = a[_ARM["p1"]]
+                a[_ARM["vd"]] = 0.0
+                continue
+            end, _ = self._target(
+                context, g, q_obj=self._arm_point(g, a, behind=behind)
+            )
+            self._segment(
+                a,
+                start=a[_ARM["p1"]],
+                end=end,
+                clock=g[_G["clock"]],
+                speed=speed,
+            )
+        return Phase(int(phase) + 1)
+
+    def _push(self, context, g, arm_state) -> Phase:
+        config, rig = self._config, self._models.rig
+        plane = self._plane(g)
+        state = self._eval(context, "polar_state")
+        done = (
+            np.all(np.isfinite(state))
+            and state[0] < config.rho_tol_px
+            and abs(math.degrees(state[2])) < config.phi_tol_deg
+        )
+        g[_G["settle"]] = g[_G["settle"]] + self._period if done else 0.0
+        if g[_G["settle"]] >= config.settle_time:
+            for arm in self._arms:
+                a = arm_state[arm]
+                start = a[_ARM["pd"]]
+                end, _ = self._target(
+                    context,
+                    g,
+                    q_obj=self._arm_point(
+                        g, a, behind=config.fingertip_radius + config.retreat
+                    ),
+                    height=config.clearance,
+                )
+                self._segment(
+                    a,
+                    start=start,
+                    end=end,
+                    clock=g[_G["clock"]],
+                    speed=config.approach_speed,
+                )
+            return Phase.RETREAT
+        for arm in self._arms:
+            a = arm_state[arm]
+            side = ("left", "right")[int(a[_ARM["pusher"]])]
+            uv_dot = self._eval(context, f"tool_velocity_{side}")
+            speed = np.linalg.norm(uv_dot)
+            if speed > config.max_push_speed_px:
+                uv_dot = uv_dot * config.max_push_speed_px / speed
+            # The desired point moves with the pusher's velocity (P1 eq.
+            # 66-67), lifted to the top plane; its lead over the contact
+            # point (on the face, moving with the box) stays within
+            # [preload, max_lead] along the push direction and within
+            # max_lead across it, so the tool presses and follows the face.
+            contact, uv = self._target(
+                context,
+                g,
+                q_obj=self._arm_point(g, a, behind=config.fingertip_radius),
+            )
+            ahead, _ = self._target(
+                context,
+                g,
+                q_obj=self._arm_point(
+                    g, a, behind=config.fingertip_radius - 0.01
+                ),
+            )
+            y3 = (ahead - contact) / np.linalg.norm(ahead - contact)
+            x3 = np.cross(plane.n, y3)
+            h = 1e-2
+            v3 = (
+                lift_pixel(rig=rig, plane=plane, uv=uv + h * uv_dot)
+                - lift_pixel(rig=rig, plane=plane, uv=uv - h * uv_dot)
+            ) / (2 * h)
+            if not np.all(np.isfinite(v3)):
+                v3 = np.zeros(3)
+            p_d = a[_ARM["pd"]] + v3 * self._period
+            offset = p_d - contact
+            lead = np.clip(offset @ y3, config.preload, config.max_lead)
+            side_offset = np.clip(
+                offset @ x3, -config.max_lead, config.max_lead
+            )
+            a[_ARM["pd"]] = contact + lead * y3 + side_offset * x3
+            a[_ARM["vd"]] = v3
+        return Phase.PUSH

@@ -55,9 +55,8 @@ def main() -> None:
     print(f"scene, {args.duration:.1f} s simulated (wall time):")
     print(f"  with the two 640x480 cameras at 25 Hz: {with_cameras:6.2f} s")
     print(f"  without cameras:                       {without:6.2f} s")
-    print(
-        f"  ratio with / without:                  {with_cameras / without:6.2f}"
-    )
+    ratio = with_cameras / without
+    print(f"  ratio with / without:                  {ratio:6.2f}")
     print("render time per colour frame (one camera):")
     for width, height in [(640, 480), (1024, 768)]:
         ms = 1e3 * time_render(width=width, height=height)

@@ -1,6 +1,7 @@
 """The command line: clear errors for bad input, and a recording that
 headless Chromium renders."""
 
+import json
 import shutil
 import subprocess
 import sys
@@ -101,3 +102,25 @@ def test_recording_renders_in_headless_chromium(tmp_path):
     assert orange > 500, f"no iiwa in the screenshot ({orange} px)"
     assert yellow > 200, f"no box in the screenshot ({yellow} px)"
     assert np.std(rgb) > 10, "blank screenshot"
+
+
+def test_kinematic_writes_report_and_plots(tmp_path):
+    result = push_servo(
+        "kinematic",
+        "--plots",
+        str(tmp_path / "plots"),
+        "--report",
+        str(tmp_path / "report.json"),
+    )
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["summary"]["final_rho_m"] < 1e-3
+    assert len(list((tmp_path / "plots").glob("*.png"))) == 4
+
+
+def test_impossible_goal_exits_2_naming_it():
+    result = push_servo(
+        "park", "--set", "box.goal=[3.0, 0.0, 0.0]", "--duration", "0.1"
+    )
+    assert result.returncode == 2
+    assert "goal" in result.stderr and "Traceback" not in result.stderr

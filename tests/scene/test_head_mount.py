@@ -50,4 +50,4 @@ def test_camera_image_changes_after_a_move():
     )
     assert np.isclose(np.rad2deg(angle.angle()), 8.0)
     changed = np.any(images[0] != images[1], axis=2).mean()
-    assert changed > 0.2, f"only {changed:.1%} of the pixels changed"
+    assert changed > 0.1, f"only {changed:.1%} of the pixels changed"

@@ -48,25 +48,23 @@ def arms():
 
 
 @pytest.mark.parametrize("pose", ["start", "goal"])
-def test_both_arms_reach_the_pushing_positions(arms, pose):
-    """Both arms reach every position along the face that looks towards the
-    robots (where the pushes of the default plan are made), and each arm
-    reaches the rear half of the side face on its own side."""
+def test_arms_reach_the_face_that_looks_towards_them(arms, pose):
+    """Pushes are made on the face that looks towards the robots. Each
+    arm reaches every position of that face on its own side of the box
+    centre (plus a 5 cm overlap), so both pushing points are reached."""
     scenario, plants = arms
     box_xy_yaw = getattr(scenario.box, pose)
     positions, normals = pushing_positions(
-        box_xy_yaw=box_xy_yaw, size=scenario.box.size
+        box_xy_yaw=box_xy_yaw, size=scenario.box.size, per_face=7
     )
     rear = min(normals, key=lambda f: normals[f][0])
     for arm, plant in plants:
         X_WA = X_WBase(xy_yaw=arm.base_xy_yaw)
-        side = max(
-            normals, key=lambda f: normals[f][1] * np.sign(arm.base_xy_yaw[1])
-        )
-        targets = list(positions[rear]) + [
-            p for p in positions[side] if p[0] <= box_xy_yaw[0] + 0.05
+        side = np.sign(arm.base_xy_yaw[1])
+        targets = [
+            p for p in positions[rear] if side * (p[1] - box_xy_yaw[1]) >= -0.05
         ]
-        assert len(targets) >= len(positions[rear]) + 2
+        assert len(targets) >= 4
         missed = [
             np.round(p_WF, 3).tolist()
             for p_WF in targets

@@ -26,3 +26,6 @@ controller:
   rig_error: 0.05
   inertia_error: 0.2
   rotation_prior_error_deg: 10.0
+  # Pairs in the rotation estimator's window, 15 mm of tool path apart
+  # (push_servo/track/diagram.py): about 0.3 m of the circle.
+  rotation_window: 20

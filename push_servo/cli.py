@@ -14,7 +14,9 @@ from push_servo.config_io import ConfigError
 # Sub-command name -> module with add_arguments(parser) and run(args).
 COMMANDS = {
     "scene": "push_servo.jobs.scene_job",
+    "track": "push_servo.jobs.track_job",
     "kinematic": "push_servo.jobs.kinematic_job",
+    "park": "push_servo.jobs.park_job",
 }
 
 

@@ -133,7 +133,13 @@ def BuildParkController(
         box["left"].GetOutputPort("valid"), polar.GetInputPort("box_valid")
     )
 
-    allocation = builder.AddSystem(PusherAllocation(k_e=config.k_e))
+    allocation = builder.AddSystem(
+        PusherAllocation(k_e=config.k_e, box_size=nominal.box_size)
+    )
+    builder.Connect(
+        box["left"].GetOutputPort("corners"),
+        allocation.GetInputPort("box_corners"),
+    )
     for name in ("object_velocity", "object_frame", "pushing_points"):
         builder.Connect(
             polar.GetOutputPort(name), allocation.GetInputPort(name)
@@ -176,6 +182,9 @@ def BuildParkController(
         )
     builder.Connect(
         supervisor.GetOutputPort("plan"), polar.GetInputPort("plan")
+    )
+    builder.Connect(
+        supervisor.GetOutputPort("plan"), allocation.GetInputPort("plan")
     )
 
     for arm in nominal.arms:

@@ -547,9 +547,9 @@ class PushSupervisor(LeafSystem):
                 uv_dot = uv_dot * config.max_push_speed_px / speed
             # The desired point moves with the pusher's velocity (P1 eq.
             # 66-67), lifted to the top plane; its lead over the contact
-            # point (on the face, moving with the box) stays within
-            # [preload, max_lead] along the push direction and within
-            # max_lead across it, so the tool presses and follows the face.
+            # point (on the face, moving with the box) is at most max_lead
+            # along the push direction and max_side_lead across it, so the
+            # tool presses on the face and follows it.
             contact, uv = self._target(
                 context,
                 g,
@@ -573,10 +573,11 @@ class PushSupervisor(LeafSystem):
                 v3 = np.zeros(3)
             p_d = a[_ARM["pd"]] + v3 * self._period
             offset = p_d - contact
-            lead = np.clip(offset @ y3, config.preload, config.max_lead)
-            side_offset = np.clip(
-                offset @ x3, -config.max_lead, config.max_lead
+            # No floor on the lead: a box that slides ahead is not chased.
+            lead = min(offset @ y3, config.max_lead)
+            side = np.clip(
+                offset @ x3, -config.max_side_lead, config.max_side_lead
             )
-            a[_ARM["pd"]] = contact + lead * y3 + side_offset * x3
+            a[_ARM["pd"]] = contact + lead * y3 + side * x3
             a[_ARM["vd"]] = v3
         return Phase.PUSH

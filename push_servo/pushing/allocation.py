@@ -28,6 +28,8 @@ import dataclasses
 
 import numpy as np
 
+from push_servo.pushing.polar_state import homography_jacobian
+
 
 def perp(*, r, y_down=True):
     """``z x r``: ``r`` rotated by +90 deg seen from above, ``(..., 2)``."""
@@ -158,3 +160,27 @@ def allocate(
         )
         out[f"e_{side}"] = np.asarray(tool, dtype=float) - p
     return Allocation(**out)
+
+
+def rigid_pushing_point_velocity(*, v, omega, H_IO, y_obj, p_obj):
+    """P1 eq. (5) in the object's metric top-face frame, mapped into the
+    image: the image velocity of the box-fixed point ``p_obj`` when the box
+    moves at ``v`` along ``y_obj`` and turns at ``omega`` about its centre.
+
+    P1 applies eq. (5) to image vectors, which describes a rigid motion only
+    for an affine camera. Under perspective the two pushers' image
+    velocities then disagree with any rigid motion of the box, and the box
+    slides sideways. Here the motion is rigid in the object-fixed
+    coordinates (metric, from the homography ``H_IO`` of the ordered
+    corners; no calibration), and its image follows from the Jacobian of
+    ``H_IO``. ``v`` is in image pixels per second, converted with the image
+    scale along ``y_obj`` at the centre; ``omega`` is counter-clockwise
+    seen from above (rad/s).
+    """
+    y_obj = np.asarray(y_obj, float) / np.linalg.norm(y_obj)
+    p_obj = np.asarray(p_obj, float)
+    px_per_m = np.linalg.norm(
+        homography_jacobian(H=H_IO, p=np.zeros(2)) @ y_obj
+    )
+    v_obj = (v / px_per_m) * y_obj + omega * np.array([-p_obj[1], p_obj[0]])
+    return homography_jacobian(H=H_IO, p=p_obj) @ v_obj

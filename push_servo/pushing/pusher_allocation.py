@@ -3,7 +3,12 @@
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from push_servo.pushing.allocation import allocate
+from push_servo.pushing.allocation import (
+    allocate,
+    rigid_pushing_point_velocity,
+    tool_velocity,
+)
+from push_servo.pushing.polar_state import object_homography
 
 
 class PusherAllocation(LeafSystem):
@@ -39,15 +44,20 @@ class PusherAllocation(LeafSystem):
       zero if any input is not finite (e.g. no plan yet).
     """
 
-    def __init__(self, *, k_e, x_F=(1.0, 0.0), y_F=(0.0, 1.0)):
+    def __init__(self, *, k_e, x_F=(1.0, 0.0), y_F=(0.0, 1.0), box_size=None):
         """
         Args:
             k_e: tracking gain of eq. (65) (1/s).
             x_F, y_F: the tool-tip frame axes in the image.
+            box_size: if given, eq. (5) is applied in the object's metric
+                top-face coordinates (``rigid_pushing_point_velocity``),
+                with two more inputs: ``box_corners`` (8) and ``plan`` (7,
+                as ``PolarController``'s).
         """
         super().__init__()
         self.set_name("pusher_allocation")
         self._k_e = float(k_e)
+        self._box_size = None if box_size is None else tuple(box_size)
         self._x_F = np.asarray(x_F, float)
         self._y_F = np.asarray(y_F, float)
         self._ports = {
@@ -60,6 +70,9 @@ class PusherAllocation(LeafSystem):
                 ("tool_right", 2),
             )
         }
+        if self._box_size is not None:
+            for name, size in (("box_corners", 8), ("plan", 7)):
+                self._ports[name] = self.DeclareVectorInputPort(name, size)
         self.DeclareVectorOutputPort(
             "tool_velocity_left", 2, lambda c, o: self._calc(c, o, 0)
         )
@@ -91,4 +104,25 @@ class PusherAllocation(LeafSystem):
             x_F=self._x_F,
             y_F=self._y_F,
         )
-        output.SetFromVector(out.v_tool_left if side == 0 else out.v_tool_right)
+        if self._box_size is None:
+            output.SetFromVector(
+                out.v_tool_left if side == 0 else out.v_tool_right
+            )
+            return
+        plan = values["plan"]
+        H_IO = object_homography(
+            corners=values["box_corners"], size=self._box_size
+        )
+        v_point = rigid_pushing_point_velocity(
+            v=vel[0],
+            omega=vel[1],
+            H_IO=H_IO,
+            y_obj=plan[1:3],
+            p_obj=plan[3 + 2 * side : 5 + 2 * side],
+        )
+        v_track = out.v_track_left if side == 0 else out.v_track_right
+        output.SetFromVector(
+            tool_velocity(
+                v_point=v_point, v_track=v_track, x_F=self._x_F, y_F=self._y_F
+            )
+        )

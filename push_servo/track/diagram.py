@@ -15,6 +15,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from push_servo.control.adaptive_controller import (
+    AdaptiveGains,
     AdaptiveVisualTorqueController,
 )
 from push_servo.control.regressor import perturb_parameters, true_parameters
@@ -36,8 +37,44 @@ from push_servo.stereo.visual_reference import (
     DesiredVisualTrajectory,
     circle_path,
 )
+from push_servo.track.sampled_pose import SampledPose
 
 LOG_PERIOD = 0.01
+
+# Parameters of the online rotation estimate (StereoVisualSpace, P2 eq. 15)
+# used by the track diagram, with ``controller.rotation_window`` = 20 pairs
+# in diagrams/track.yaml:
+#
+# - min_separation = 15 mm: a pair enters the window only 15 mm of tool
+#   path after the previous one, so the window spans about 0.3 m of the
+#   circle (1.5 rad) at any speed up to 2 rad/s (at 25 Hz the tool moves
+#   4, 8 and 16 mm per frame at w = 0.5, 1, 2 rad/s). A window of a fixed
+#   number of frames is too short at low speed (no fit: the points are
+#   nearly collinear) and too long at high speed (the rig error's
+#   distortion then leaves a residual of more than 1 cm);
+# - min_pairs = 10, min_spread = 6 mm: a fit needs about 0.9 rad of the
+#   circle (0.9 s at 1 rad/s);
+# - max_residual = 15 mm: a consistent window leaves 2 to 8 mm (the 5 %
+#   rig error distorts the triangulated points), while the first pair seen
+#   after a head move leaves 2 to 3 cm, so the window is reset at once;
+# - keep_on_reset = 1 keeps only that new pair: no pair of the old pose
+#   survives to spoil, or reset again, the next fit.
+ESTIMATOR_PARAMETERS = dict(
+    min_separation=0.015,
+    min_spread=0.006,
+    min_pairs=10,
+    max_residual=0.015,
+    keep_on_reset=1,
+)
+
+# Gains of the controller (P2 eq. 20-27) in the track diagram: the
+# defaults but K_1 = 20 (the integral of the visual error surface), which
+# absorbs the velocity error of a wrong J_img estimate (a stale R_ClW after
+# a head move, the rig error) four times faster than K_1 = 5: with
+# synthetic features (and before the target was sampled with the frames)
+# the error peaks after the two head moves fell from 6 and 9 mm to 3 and
+# 4 mm. A larger K_p (8) made those peaks worse.
+CONTROLLER_GAINS = AdaptiveGains(K_1=20.0)
 
 
 def rotation_prior(
@@ -176,6 +213,7 @@ def BuildTrackDiagram(
             offset=offset + 0.001,
             window_length=window,
             initial_R_ClW=R_prior.matrix(),
+            **ESTIMATOR_PARAMETERS,
         )
     )
     stereo.set_name("stereo_visual_space")
@@ -200,9 +238,14 @@ def BuildTrackDiagram(
         )
     )
     reference.set_name("desired_visual_trajectory")
+    # The target in the images changes with the first image from a new head
+    # pose (see sampled_pose.py): the head pose is sampled like the cameras.
+    head_sampled = builder.AddSystem(SampledPose(period=period, offset=offset))
+    head_sampled.set_name("head_pose_at_frames")
     builder.Connect(
-        scene.head_mount.GetOutputPort("X_WH"), reference.get_input_port()
+        scene.head_mount.GetOutputPort("X_WH"), head_sampled.get_input_port()
     )
+    builder.Connect(head_sampled.get_output_port(), reference.get_input_port())
 
     # --- P2 sec. III: the adaptive torque controller. ----------------------
     controller = builder.AddSystem(
@@ -212,6 +255,7 @@ def BuildTrackDiagram(
             frame_F=control_plant.GetFrameByName("marker"),
             p_FT=(0.0, 0.0, 0.0),
             period=scenario.controller.torque_period,
+            gains=CONTROLLER_GAINS,
             theta_hat_initial=theta_hat0,
             q_nominal=arm.config.q0,
         )

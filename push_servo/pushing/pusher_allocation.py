@@ -6,6 +6,7 @@ from pydrake.systems.framework import LeafSystem
 from push_servo.pushing.allocation import (
     allocate,
     rigid_pushing_point_velocity,
+    rigid_tracking_velocity,
     tool_velocity,
 )
 from push_servo.pushing.polar_state import object_homography
@@ -120,7 +121,14 @@ class PusherAllocation(LeafSystem):
             y_obj=plan[1:3],
             p_obj=plan[3 + 2 * side : 5 + 2 * side],
         )
-        v_track = out.v_track_left if side == 0 else out.v_track_right
+        v_track = rigid_tracking_velocity(
+            H_IO=H_IO,
+            y_obj=plan[1:3],
+            p_obj=plan[3 + 2 * side : 5 + 2 * side],
+            p_tool=values["tool_left" if side == 0 else "tool_right"],
+            k_e=self._k_e,
+        )
+        v_track = np.array([v_track @ self._x_F, v_track @ self._y_F])
         output.SetFromVector(
             tool_velocity(
                 v_point=v_point, v_track=v_track, x_F=self._x_F, y_F=self._y_F

@@ -24,7 +24,7 @@ BOX_POSE = [0.55, 0.0, 0.0]  # Far face at x = 0.35.
 # Fingertip targets (x, y, z) per arm, mirrored in y for the right arm.
 TARGETS = {
     "free_low": [0.5, 0.3, 0.075],
-    "free_high": [0.65, 0.25, 0.3],
+    "free_high": [0.55, 0.25, 0.3],
     "beside_box": [0.55, 0.17, 0.075],
     "touching_far_side": [0.33, 0.08, 0.075],
     "wide": [0.45, 0.45, 0.1],

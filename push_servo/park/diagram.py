@@ -10,9 +10,7 @@ scoring and plots only, the true plant state.
 import dataclasses as dc
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.geometry import Meshcat, MeshcatVisualizer
-from pydrake.math import RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from pydrake.systems.sensors import ImageRgba8U
@@ -33,7 +31,11 @@ from push_servo.scene.builder import (
 )
 from push_servo.scene.scenario import Scenario
 from push_servo.scene.stereo_head import camera_configs, stereo_camera_poses
-from push_servo.stereo.nominal_model import nominal_rig, virtual_cameras
+from push_servo.stereo.nominal_model import (
+    nominal_rig,
+    rotation_guess,
+    virtual_cameras,
+)
 
 LOG_PERIOD = 0.04
 
@@ -57,17 +59,6 @@ def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
     copy = ImageRgba8U(image.width(), image.height())
     copy.mutable_data[:] = image.data
     return copy
-
-
-def rotation_guess(
-    *, R_true: RotationMatrix, error_deg: float, rng: np.random.Generator
-) -> np.ndarray:
-    """A rough guess of a rotation: the truth turned by ``error_deg`` about
-    a random axis (the bench's eyeballed head orientation)."""
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    R = RotationMatrix(AngleAxis(np.deg2rad(error_deg), axis)) @ R_true
-    return R.matrix()
 
 
 def make_nominal_models(
@@ -104,7 +95,7 @@ def make_nominal_models(
                     R_true=R_ClB,
                     error_deg=scenario.controller.rotation_prior_error_deg,
                     rng=rng,
-                ),
+                ).matrix(),
             )
         )
     left, _ = camera_configs(config=head)

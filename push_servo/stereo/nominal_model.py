@@ -8,6 +8,8 @@ workspace in front of the head.
 """
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix
 
 from push_servo.scene.scenario import StereoHeadConfig
 from push_servo.stereo.rig import StereoRig, intrinsics_matrix, perturb_rig
@@ -59,3 +61,14 @@ def virtual_cameras(*, rig: StereoRig) -> VirtualCameras:
         cx=float(rig.K_l[0, 2]),
         cy=float(rig.K_l[1, 2]),
     )
+
+
+def rotation_guess(
+    *, R_true: RotationMatrix, error_deg: float, rng: np.random.Generator
+) -> RotationMatrix:
+    """A rough guess of a rotation: the truth turned by ``error_deg`` about
+    a random axis (the bench's eyeballed head orientation, which the online
+    estimate of P2 eq. 15 replaces once the arm has moved)."""
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    return RotationMatrix(AngleAxis(np.deg2rad(error_deg), axis)) @ R_true

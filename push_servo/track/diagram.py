@@ -31,7 +31,11 @@ from push_servo.scene.stereo_head import (
     head_camera_poses,
     intrinsic_matrix,
 )
-from push_servo.stereo.nominal_model import nominal_rig, virtual_cameras
+from push_servo.stereo.nominal_model import (
+    nominal_rig,
+    rotation_guess,
+    virtual_cameras,
+)
 from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
 from push_servo.stereo.visual_reference import (
     DesiredVisualTrajectory,
@@ -75,18 +79,6 @@ ESTIMATOR_PARAMETERS = dict(
 # the error peaks after the two head moves fell from 6 and 9 mm to 3 and
 # 4 mm. A larger K_p (8) made those peaks worse.
 CONTROLLER_GAINS = AdaptiveGains(K_1=20.0)
-
-
-def rotation_prior(
-    *, R_true: RotationMatrix, error_deg: float, rng: np.random.Generator
-) -> RotationMatrix:
-    """A rough guess of a rotation: the truth turned by ``error_deg`` about
-    a random axis (the bench's eyeballed head direction)."""
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    from pydrake.common.eigen_geometry import AngleAxis
-
-    return RotationMatrix(AngleAxis(np.deg2rad(error_deg), axis)) @ R_true
 
 
 @dc.dataclass
@@ -145,7 +137,7 @@ def BuildTrackDiagram(
 
     X_WL0, _ = stereo_camera_poses(config=head)
     R_ClB_true0 = X_WL0.rotation().inverse() @ X_WB.rotation()
-    R_prior = rotation_prior(
+    R_prior = rotation_guess(
         R_true=R_ClB_true0,
         error_deg=scenario.controller.rotation_prior_error_deg,
         rng=rng,

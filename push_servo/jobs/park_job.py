@@ -31,7 +31,9 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     scenario = load_scenario(filename=args.scenario, overrides=args.overrides)
-    duration = scenario.duration if args.duration is None else args.duration
+    duration = (
+        scenario.park.max_time if args.duration is None else args.duration
+    )
     meshcat = Meshcat() if args.record else None
     built = BuildParkDiagram(scenario=scenario, meshcat=meshcat)
     simulator = make_simulator(

@@ -186,13 +186,17 @@ class ParkConfig:
     59), ``delta_gamma_deg`` the pushing-point margin (eq. 60-61).
     Distances are metres in the controller's nominal 3-D reconstruction.
     The task ends when the image errors stay under ``rho_tol_px`` and
-    ``phi_tol_deg`` for ``settle_time`` seconds.
+    ``phi_tol_deg`` for ``settle_time`` seconds; ``push-servo park`` stops
+    after ``max_time`` simulated seconds at the latest.
     """
 
     k_rho: float = 0.25
     k_alpha: float = 1.4
     k_phi: float = 0.6
-    k_e: float = 2.0
+    # P1 eq. (65) contact tracking. Off by default: with frictional contacts
+    # that do not slip, the term drags the box sideways instead of sliding
+    # the tool along the face (measured: ~15 deg of sideways drift).
+    k_e: float = 0.0
     # Lower than the true 0.5 on purpose: the compliant, position-controlled
     # pushers hold a push direction only close to the face normal.
     mu: float = 0.1
@@ -209,6 +213,7 @@ class ParkConfig:
     rho_tol_px: float = 2.0
     phi_tol_deg: float = 1.0
     settle_time: float = 0.5
+    max_time: float = 45.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0
     occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)

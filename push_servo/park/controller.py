@@ -134,7 +134,11 @@ def BuildParkController(
     )
 
     allocation = builder.AddSystem(
-        PusherAllocation(k_e=config.k_e, box_size=nominal.box_size)
+        PusherAllocation(
+            k_e=config.k_e,
+            box_size=nominal.box_size,
+            tracking_deadband=config.tracking_deadband,
+        )
     )
     builder.Connect(
         box["left"].GetOutputPort("corners"),

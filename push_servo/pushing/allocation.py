@@ -186,7 +186,7 @@ def rigid_pushing_point_velocity(*, v, omega, H_IO, y_obj, p_obj):
     return homography_jacobian(H=H_IO, p=p_obj) @ v_obj
 
 
-def rigid_tracking_velocity(*, H_IO, y_obj, p_obj, p_tool, k_e):
+def rigid_tracking_velocity(*, H_IO, y_obj, p_obj, p_tool, k_e, deadband=0.0):
     """P1 eq. (65) in the object's metric top-face frame, mapped into the
     image: ``-k_e ((e . x) x)`` with ``e = tool - point`` measured in
     object coordinates (the tool pixel through the inverse homography).
@@ -195,12 +195,16 @@ def rigid_tracking_velocity(*, H_IO, y_obj, p_obj, p_tool, k_e):
     orthogonal, so the image offset between the tool (which sits a fingertip
     radius behind the pushing point, along y) and the point leaks into the
     image x direction and drives the tool sideways; in object coordinates
-    the two components are separate.
+    the two components are separate. Offsets within ``deadband`` (m) are
+    left alone: with contacts that do not slip, correcting them drags the
+    box sideways instead of sliding the tool.
     """
     y_obj = np.asarray(y_obj, float) / np.linalg.norm(y_obj)
     x_obj = np.array([y_obj[1], -y_obj[0]])
     p_obj = np.asarray(p_obj, float)
     tool = np.linalg.solve(H_IO, np.array([*p_tool, 1.0]))
     e = tool[:2] / tool[2] - p_obj
-    v_obj = -k_e * (e @ x_obj) * x_obj
+    lateral = e @ x_obj
+    lateral = np.sign(lateral) * max(abs(lateral) - deadband, 0.0)
+    v_obj = -k_e * lateral * x_obj
     return homography_jacobian(H=H_IO, p=p_obj) @ v_obj

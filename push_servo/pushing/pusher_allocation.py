@@ -45,7 +45,15 @@ class PusherAllocation(LeafSystem):
       zero if any input is not finite (e.g. no plan yet).
     """
 
-    def __init__(self, *, k_e, x_F=(1.0, 0.0), y_F=(0.0, 1.0), box_size=None):
+    def __init__(
+        self,
+        *,
+        k_e,
+        x_F=(1.0, 0.0),
+        y_F=(0.0, 1.0),
+        box_size=None,
+        tracking_deadband=0.0,
+    ):
         """
         Args:
             k_e: tracking gain of eq. (65) (1/s).
@@ -54,11 +62,14 @@ class PusherAllocation(LeafSystem):
                 top-face coordinates (``rigid_pushing_point_velocity``),
                 with two more inputs: ``box_corners`` (8) and ``plan`` (7,
                 as ``PolarController``'s).
+            tracking_deadband: with ``box_size``, eq. (65) ignores lateral
+                offsets below this (m).
         """
         super().__init__()
         self.set_name("pusher_allocation")
         self._k_e = float(k_e)
         self._box_size = None if box_size is None else tuple(box_size)
+        self._deadband = float(tracking_deadband)
         self._x_F = np.asarray(x_F, float)
         self._y_F = np.asarray(y_F, float)
         self._ports = {
@@ -127,6 +138,7 @@ class PusherAllocation(LeafSystem):
             p_obj=plan[3 + 2 * side : 5 + 2 * side],
             p_tool=values["tool_left" if side == 0 else "tool_right"],
             k_e=self._k_e,
+            deadband=self._deadband,
         )
         v_track = np.array([v_track @ self._x_F, v_track @ self._y_F])
         output.SetFromVector(

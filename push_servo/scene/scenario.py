@@ -197,6 +197,7 @@ class ParkConfig:
     # that do not slip, the term drags the box sideways instead of sliding
     # the tool along the face (measured: ~15 deg of sideways drift).
     k_e: float = 0.0
+    tracking_deadband: float = 0.005
     # Lower than the true 0.5 on purpose: the compliant, position-controlled
     # pushers hold a push direction only close to the face normal.
     mu: float = 0.1

@@ -538,6 +538,7 @@ class PushSupervisor(LeafSystem):
                     speed=config.approach_speed,
                 )
             return Phase.RETREAT
+        pushes = {}
         for arm in self._arms:
             a = arm_state[arm]
             side = ("left", "right")[int(a[_ARM["pusher"]])]
@@ -572,9 +573,17 @@ class PushSupervisor(LeafSystem):
             if not np.all(np.isfinite(v3)):
                 v3 = np.zeros(3)
             p_d = a[_ARM["pd"]] + v3 * self._period
-            offset = p_d - contact
+            pushes[arm] = (contact, y3, x3, v3, p_d - contact)
+        # The two leads are made equal, so that the pushers press equally
+        # hard and the box turns only as their velocities command (one
+        # pusher pressing deeper than the other turns the box on its own).
+        leads = {arm: off @ y3 for arm, (_, y3, _, _, off) in pushes.items()}
+        common = np.mean(list(leads.values()))
+        for arm, (contact, y3, x3, v3, offset) in pushes.items():
+            a = arm_state[arm]
+            lead = common if config.equal_leads else leads[arm]
             # No floor on the lead: a box that slides ahead is not chased.
-            lead = min(offset @ y3, config.max_lead)
+            lead = min(lead, config.max_lead)
             side = np.clip(
                 offset @ x3, -config.max_side_lead, config.max_side_lead
             )

@@ -210,6 +210,7 @@ class ParkConfig:
     preload: float = 0.003
     max_lead: float = 0.01
     max_side_lead: float = 0.03
+    equal_leads: bool = True
     fingertip_radius: float = 0.02
     rho_tol_px: float = 2.0
     phi_tol_deg: float = 1.0

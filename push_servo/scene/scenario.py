@@ -71,8 +71,8 @@ class BoxConfig:
 
     size: list[float] = dc.field(default_factory=lambda: [0.40, 0.30, 0.15])
     mass: float = 2.0
-    start: list[float] = dc.field(default_factory=lambda: [0.56, 0.06, 105.0])
-    goal: list[float] = dc.field(default_factory=lambda: [0.72, -0.02, 90.0])
+    start: list[float] = dc.field(default_factory=lambda: [0.52, 0.02, 93.0])
+    goal: list[float] = dc.field(default_factory=lambda: [0.74, 0.0, 90.0])
     mu_table: float = 0.3
     mu_fingertip: float = 0.5
     enabled: bool = True

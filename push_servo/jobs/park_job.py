@@ -43,8 +43,27 @@ def run(args) -> int:
     controller_context = built.controller.GetMyContextFromRoot(context)
     phase_port = built.controller.GetOutputPort("phase")
 
+    plant = built.scene.plant
+    phase_times: dict[str, float] = {}
+    max_tilt = [0.0]
+    last = [Phase.WAIT, 0.0]
+
     def finished() -> bool:
+        """Records the phases' durations and the box tilt (ground truth,
+        for the report only; sampled at each progress step, 0.25 s), and
+        ends the run when the task is over."""
+        t = context.get_time()
         phase = Phase(int(phase_port.Eval(controller_context)[0]))
+        phase_times[last[0].name] = phase_times.get(last[0].name, 0.0) + (
+            t - last[1]
+        )
+        last[:] = [phase, t]
+        _, _, tilt = box_pose_errors(
+            plant=plant,
+            plant_context=plant.GetMyContextFromRoot(context),
+            scenario=scenario,
+        )
+        max_tilt[0] = max(max_tilt[0], tilt)
         return phase in (Phase.DONE, Phase.FAILED)
 
     if built.visualizer is not None:
@@ -55,7 +74,6 @@ def run(args) -> int:
         simulator=simulator, duration=duration, label="park", stop=finished
     )
     wall = time.perf_counter() - start
-    plant = built.scene.plant
     position, yaw, tilt = box_pose_errors(
         plant=plant,
         plant_context=plant.GetMyContextFromRoot(context),
@@ -65,6 +83,8 @@ def run(args) -> int:
         controller_context
     )
     sim_time = context.get_time()
+    plan = built.controller.GetOutputPort("plan").Eval(controller_context)
+    converged = Phase(int(phase_port.Eval(controller_context)[0])) == Phase.DONE
     report = {
         "success": bool(
             position < SUCCESS_POSITION_M and abs(yaw) < SUCCESS_YAW_DEG
@@ -72,6 +92,11 @@ def run(args) -> int:
         "final_position_error_m": position,
         "final_yaw_error_deg": yaw,
         "final_box_tilt_deg": tilt,
+        "max_box_tilt_deg": max_tilt[0],
+        "time_to_converge_s": sim_time if converged else None,
+        "phase_times_s": phase_times,
+        "push_direction_obj": [float(plan[1]), float(plan[2])],
+        "pushing_points_obj_m": [float(v) for v in plan[3:7]],
         "final_phase": Phase(int(phase_port.Eval(controller_context)[0])).name,
         "final_rho_px": float(polar[0]),
         "final_phi_deg": float(polar[2]) * 57.29577951308232,

@@ -6,7 +6,9 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
+from push_servo.park.controller import target_corners
 from push_servo.park.diagram import BuildParkDiagram, box_pose_errors
+from push_servo.park.plots import write_park_plots
 from push_servo.park.supervisor import Phase
 from push_servo.scene.scenario import load_scenario
 from push_servo.simulate import (
@@ -27,6 +29,7 @@ def add_arguments(parser) -> None:
         "--record", metavar="OUT.html", help="write a Meshcat recording"
     )
     parser.add_argument("--report", metavar="FILE", help="write a JSON report")
+    parser.add_argument("--plots", metavar="DIR", help="write PNG plots")
 
 
 def run(args) -> int:
@@ -110,6 +113,14 @@ def run(args) -> int:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(report, indent=2))
         print(f"wrote {path}")
+    if args.plots:
+        for path in write_park_plots(
+            built=built,
+            context=context,
+            out_dir=args.plots,
+            target_corners=target_corners(target_image=built.target_image),
+        ):
+            print(f"wrote {path}")
     if args.record:
         path = write_recording(
             meshcat=meshcat, visualizer=built.visualizer, path=args.record

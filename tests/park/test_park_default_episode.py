@@ -9,6 +9,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from push_servo.park.diagram import BuildParkDiagram, box_pose_errors
+from push_servo.park.plots import write_park_plots
 from push_servo.park.supervisor import Phase
 from push_servo.scene.scenario import Scenario
 
@@ -83,6 +84,8 @@ def episode():
         tilts=np.array(tilts),
         touches=touches,
         phase=phase,
+        built=built,
+        context=context,
     )
 
 
@@ -98,3 +101,15 @@ def test_box_never_tilts(episode):
 
 def test_arms_touch_neither_the_table_nor_each_other(episode):
     assert not episode["touches"], episode["touches"]
+
+
+def test_plots_are_written(episode, tmp_path):
+    paths = write_park_plots(
+        built=episode["built"], context=episode["context"], out_dir=tmp_path
+    )
+    assert [p.name for p in paths] == [
+        "image_paths.png",
+        "polar_state.png",
+        "tool_velocities.png",
+    ]
+    assert all(p.stat().st_size > 10_000 for p in paths)

@@ -123,6 +123,8 @@ def BuildParkController(
             box_size=nominal.box_size,
             mu=config.mu,
             delta_gamma=np.deg2rad(config.delta_gamma_deg),
+            lever=config.omega_lever,
+            slip_time_constant=config.slip_time_constant,
             update_period=period,
         )
     )
@@ -180,7 +182,12 @@ def BuildParkController(
             allocation.GetOutputPort(f"tool_velocity_{side}"),
             supervisor.GetInputPort(f"tool_velocity_{side}"),
         )
-    for name in ("polar_state", "pushing_points", "object_frame"):
+    for name in (
+        "polar_state",
+        "object_velocity",
+        "pushing_points",
+        "object_frame",
+    ):
         builder.Connect(
             polar.GetOutputPort(name), supervisor.GetInputPort(name)
         )
@@ -288,6 +295,8 @@ def BuildParkController(
     for name in ("polar_state", "object_velocity", "pushing_points"):
         builder.ExportOutput(polar.GetOutputPort(name), name)
     builder.ExportOutput(supervisor.GetOutputPort("plan"), "plan")
+    builder.ExportOutput(supervisor.GetOutputPort("prediction"), "prediction")
+    builder.ExportOutput(polar.GetOutputPort("slip"), "slip")
     builder.ExportOutput(box["left"].GetOutputPort("corners"), "box_corners")
     diagram = builder.Build()
     diagram.set_name("park_controller")

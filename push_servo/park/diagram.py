@@ -16,6 +16,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.control.regressor import perturb_parameters, true_parameters
+from push_servo.park.contact_monitor import ContactMonitor
 from push_servo.park.controller import (
     BuildParkController,
     NominalArm,
@@ -121,6 +122,7 @@ class ParkDiagram:
     logs: dict[str, VectorLogSink]
     visualizer: MeshcatVisualizer | None
     target_image: ImageRgba8U
+    contact_monitor: ContactMonitor
 
 
 def BuildParkDiagram(
@@ -164,6 +166,11 @@ def BuildParkDiagram(
         logs[port.get_name()] = LogVectorOutput(port, builder, LOG_PERIOD)
     for name, log in logs.items():
         log.set_name(f"log_{name}")
+    monitor = builder.AddSystem(ContactMonitor(scene=scene))
+    builder.Connect(
+        plant.get_contact_results_output_port(),
+        monitor.get_input_port(),
+    )
     visualizer = None
     if meshcat is not None:
         visualizer = AddMeshcat(
@@ -179,6 +186,7 @@ def BuildParkDiagram(
         logs=logs,
         visualizer=visualizer,
         target_image=target_image,
+        contact_monitor=monitor,
     )
 
 

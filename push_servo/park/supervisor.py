@@ -53,8 +53,10 @@ from push_servo.pushing.control_law import PolarGains
 from push_servo.pushing.polar_state import (
     object_frame_in_image,
     object_homography,
+    wrap_angle,
 )
 from push_servo.pushing.push_direction import choose_push_direction
+from push_servo.pushing.push_prediction import choose_predicted_direction
 from push_servo.pushing.pushing_points import object_to_image
 from push_servo.scene.scenario import ParkConfig
 from push_servo.stereo.rig import StereoRig
@@ -112,7 +114,10 @@ _ARM = dict(
 )
 _ARM_SIZE = 15
 # Global state: phase, phase clock, clock at the last update, plane n (3),
-# d, settle timer, plan (7), enabled, y3 (3), time of the last update.
+# d, settle timer, plan (7), enabled, y3 (3), time of the last update,
+# the commanded image heading of the box (integral of omega), the plan's
+# prediction [converges, position error, yaw error (deg), time], the
+# box's image centre at the last update.
 _G = dict(
     phase=0,
     clock=1,
@@ -123,8 +128,11 @@ _G = dict(
     enabled=14,
     y3=slice(15, 18),
     t_last=18,
+    theta_ref=19,
+    prediction=slice(20, 24),
+    G_last=slice(24, 26),
 )
-_G_SIZE = 19
+_G_SIZE = 26
 
 
 @dc.dataclass
@@ -152,12 +160,14 @@ class PushSupervisor(LeafSystem):
         - marker_valid_{arm}
         - p_ClT_{arm}
         - polar_state
+        - object_velocity
         - pushing_points
         - object_frame
         - tool_velocity_left
         - tool_velocity_right
         output_ports:
         - plan
+        - prediction
         - tool_left
         - tool_right
         - X_sd_{arm}
@@ -206,6 +216,7 @@ class PushSupervisor(LeafSystem):
                 self._in[key] = self.DeclareVectorInputPort(key, size)
         for name, size in (
             ("polar_state", 3),
+            ("object_velocity", 2),
             ("pushing_points", 4),
             ("object_frame", 6),
             ("tool_velocity_left", 2),
@@ -226,6 +237,12 @@ class PushSupervisor(LeafSystem):
         )
         self.DeclareVectorOutputPort(
             "phase", 1, self._calc_phase, prerequisites_of_calc=state
+        )
+        self.DeclareVectorOutputPort(
+            "prediction",
+            4,
+            self._calc_prediction,
+            prerequisites_of_calc=state,
         )
         markers = {
             self.input_port_ticket(self._in[f"marker_pixel_{arm}"].get_index())
@@ -330,6 +347,10 @@ class PushSupervisor(LeafSystem):
         g = context.get_discrete_state(self._global).get_value()
         output.SetFromVector(g[_G["plan"]])
 
+    def _calc_prediction(self, context, output):
+        g = context.get_discrete_state(self._global).get_value()
+        output.SetFromVector(g[_G["prediction"]])
+
     def _calc_phase(self, context, output):
         g = context.get_discrete_state(self._global).get_value()
         output.SetFromVector([g[_G["phase"]]])
@@ -431,6 +452,7 @@ class PushSupervisor(LeafSystem):
             size=models.box_size,
             mu=config.mu,
             delta_gamma=math.radians(config.delta_gamma_deg),
+            max_lever=config.max_pusher_lever or None,
             reachable=arms_side_predicate(
                 H_IO=H_IO, p_arms=p_arms, cone_deg=config.arm_side_cone_deg
             ),
@@ -438,9 +460,31 @@ class PushSupervisor(LeafSystem):
         if not choice.feasible or choice.pushing is None:
             g[_G["plan"]] = [-1.0] + [math.nan] * 6
             return Phase.FAILED
-        g[_G["plan"]] = np.concatenate(
-            [[1.0], choice.y_obj, choice.pushing.p_left, choice.pushing.p_right]
-        )
+        y_obj = choice.y_obj
+        p_obj = np.stack([choice.pushing.p_left, choice.pushing.p_right])
+        g[_G["prediction"]] = math.nan
+        if config.predict:
+            predicted = choose_predicted_direction(
+                choice=choice,
+                corners=corners,
+                target_corners=models.target_corners,
+                size=models.box_size,
+                mu=config.mu,
+                delta_gamma=math.radians(config.delta_gamma_deg),
+                max_lever=config.max_pusher_lever or None,
+                gains=self._gains,
+                lever=config.omega_lever,
+            )
+            if predicted is not None:
+                y_obj, p_obj = predicted.y_obj, predicted.pushing_obj
+                pred = predicted.prediction
+                g[_G["prediction"]] = [
+                    float(pred.converges),
+                    pred.position_error,
+                    pred.yaw_error_deg,
+                    pred.time,
+                ]
+        g[_G["plan"]] = np.concatenate([[1.0], y_obj, p_obj.ravel()])
         plane, _ = fit_top_plane(
             rig=models.rig,
             corners_left=corners,
@@ -449,10 +493,7 @@ class PushSupervisor(LeafSystem):
         g[_G["plane_n"]] = plane.n
         g[_G["plane_d"]] = plane.d
         # Give each pushing point to the nearer arm (in the image).
-        p_img = object_to_image(
-            H_IO=H_IO,
-            p=np.stack([choice.pushing.p_left, choice.pushing.p_right]),
-        )
+        p_img = object_to_image(H_IO=H_IO, p=p_obj)
         straight = np.linalg.norm(p_img[0] - p_arms[0]) + np.linalg.norm(
             p_img[1] - p_arms[1]
         )
@@ -495,6 +536,8 @@ class PushSupervisor(LeafSystem):
             else:
                 a[_ARM["pd"]] = a[_ARM["p1"]]
                 a[_ARM["vd"]] = 0.0
+                g[_G["theta_ref"]] = self._heading(context)
+                g[_G["G_last"]] = self._eval(context, "object_frame")[0:2]
                 continue
             end, _ = self._target(
                 context, g, q_obj=self._arm_point(g, a, behind=behind)
@@ -507,6 +550,39 @@ class PushSupervisor(LeafSystem):
                 speed=speed,
             )
         return Phase(int(phase) + 1)
+
+    def _heading(self, context) -> float:
+        """The image heading of the box's motion axis ``y`` (rad,
+        counter-clockwise seen from above, as ``omega``)."""
+        y = self._eval(context, "object_frame")[2:4]
+        return math.atan2(-y[1], y[0])
+
+    def _turn_error(self, context, g) -> float:
+        """Advances the commanded heading and returns how far the box lags
+        it (rad, at most ``max_turn_lag_deg``).
+
+        The heading advances by the commanded curvature ``omega / v`` times
+        the distance the box's centre actually moved forward (along ``y``,
+        in the image), not by ``omega dt``: a box that has not yet started
+        to slide is not turned on its own (which would pivot it about a
+        pusher), and a box that moves slower than commanded turns along
+        the commanded path.
+        """
+        v, omega = self._eval(context, "object_velocity")
+        frame = self._eval(context, "object_frame")
+        G, y = frame[0:2], frame[2:4]
+        step = G - g[_G["G_last"]]
+        g[_G["G_last"]] = G
+        forward = float(step @ y) if np.all(np.isfinite(step)) else 0.0
+        turn = 0.0
+        if v > 0.0 and forward > 0.0 and np.isfinite(omega):
+            turn = omega / v * forward
+        heading = self._heading(context)
+        ref = g[_G["theta_ref"]] + turn
+        lag = math.radians(self._config.max_turn_lag_deg)
+        error = float(np.clip(wrap_angle(angle=ref - heading), -lag, lag))
+        g[_G["theta_ref"]] = heading + error
+        return error
 
     def _push(self, context, g, arm_state) -> Phase:
         config, rig = self._config, self._models.rig
@@ -574,14 +650,23 @@ class PushSupervisor(LeafSystem):
                 v3 = np.zeros(3)
             p_d = a[_ARM["pd"]] + v3 * self._period
             pushes[arm] = (contact, y3, x3, v3, p_d - contact)
-        # The two leads are made equal, so that the pushers press equally
-        # hard and the box turns only as their velocities command (one
-        # pusher pressing deeper than the other turns the box on its own).
+        # The two leads share a common part, so that the pushers press
+        # equally hard (one pusher pressing deeper than the other turns the
+        # box on its own), plus a differential part that turns the box as
+        # omega commands: a heading lag e is made up by advancing each
+        # pusher by e times its lever arm r_x (P1 eq. 5: the pusher's speed
+        # along y is v + r_x omega).
         leads = {arm: off @ y3 for arm, (_, y3, _, _, off) in pushes.items()}
         common = np.mean(list(leads.values()))
+        turn = self._turn_error(context, g) * config.k_turn
+        plan = g[_G["plan"]]
+        x_obj = np.array([plan[2], -plan[1]])
         for arm, (contact, y3, x3, v3, offset) in pushes.items():
             a = arm_state[arm]
+            pusher = int(a[_ARM["pusher"]])
+            r_x = plan[3 + 2 * pusher : 5 + 2 * pusher] @ x_obj
             lead = common if config.equal_leads else leads[arm]
+            lead += turn * r_x
             # No floor on the lead: a box that slides ahead is not chased.
             lead = min(lead, config.max_lead)
             side = np.clip(

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from push_servo.pushing.allocation import perp
 from push_servo.pushing.polar_state import wrap_angle
 
 
@@ -102,6 +103,19 @@ def bound_distance(*, omega, r_left, r_right):
     if omega < 0.0:
         return float(r_right)
     return math.inf
+
+
+def pusher_levers(*, G, y, p_img, lever="norm"):
+    """The eq. (44) distances ``(r_L, r_R)`` of the two image pushing points.
+
+    ``"norm"`` is P1's ``||P - G||``. ``"lateral"`` is ``|(z x r)^T y|``:
+    by eq. (5) a pusher's speed along ``y`` is ``v + omega (z x r)^T y``,
+    so ``|omega| <= v / r_lateral`` keeps it pushing.
+    """
+    r = np.asarray(p_img, float) - np.asarray(G, float)
+    if lever == "norm":
+        return tuple(np.linalg.norm(r, axis=1))
+    return tuple(np.abs(perp(r=r) @ np.asarray(y, float)))
 
 
 def omega_bound_ratio(*, v, omega, r):

@@ -51,7 +51,11 @@ from push_servo.pushing.camera_model import (
     look_at_rotation,
     rotation_from_rpy_deg,
 )
-from push_servo.pushing.control_law import PolarGains, saturated_control
+from push_servo.pushing.control_law import (
+    PolarGains,
+    pusher_levers,
+    saturated_control,
+)
 from push_servo.pushing.polar_state import (
     apply_homography,
     canonical_corners,
@@ -117,12 +121,15 @@ class KinematicConfig:
     mu: float = 0.5
     restrict_to_box_faces: bool = True
     delta_gamma_deg: float = 10.0
+    # Bound on the pushing points' lever arm (m, box_pushing_points); 0: none.
+    max_pusher_lever_m: float = 0.0
     direction: str = "optimal"
     """``optimal`` (least eq. 55 cost), ``random`` (a random feasible
     candidate, seeded) or ``fixed`` (``fixed_direction_deg``)."""
     fixed_direction_deg: float = 90.0
     direction_samples: int = 720
     omega_saturation: bool = True
+    omega_lever: str = "norm"
     world_speed_model: str = "pushers"
     speed_scale_m_per_px: float = 0.001
     dt: float = 0.04
@@ -229,6 +236,7 @@ def _direction(config, corners, target_corners, rng):
         size=config.nominal_box_size_m,
         mu=mu,
         delta_gamma=math.radians(config.delta_gamma_deg),
+        max_lever=config.max_pusher_lever_m or None,
         n_samples=config.direction_samples,
     )
     if config.direction == "optimal" or not choice.feasible:
@@ -248,6 +256,7 @@ def _direction(config, corners, target_corners, rng):
             y_obj=y_obj,
             mu=mu,
             delta_gamma=math.radians(config.delta_gamma_deg),
+            max_lever=config.max_pusher_lever_m or None,
         )
     choice.theta = theta
     choice.y_obj = y_obj
@@ -300,7 +309,7 @@ def run_kinematic(*, config: KinematicConfig) -> KinematicResult:
     if choice.feasible and not feasible:
         reason = "the 'pushers' world-speed model needs pushing points"
     if feasible:
-        rows = _simulate(
+        rows = simulate_loop(
             config=config,
             camera=camera,
             H_IW=H_IW,
@@ -325,7 +334,7 @@ def run_kinematic(*, config: KinematicConfig) -> KinematicResult:
     )
 
 
-def _simulate(
+def simulate_loop(
     *,
     config,
     camera,
@@ -339,6 +348,9 @@ def _simulate(
     pushing_obj,
     to_true,
 ):
+    """The closed loop of ``run_kinematic`` from a chosen plan: ``H_IW``
+    images the table plane, ``observe(pose)`` gives the corners the
+    controller sees; returns one row per step."""
     gains = config.gains
     size_nom = config.nominal_box_size_m
     dt = config.dt
@@ -360,7 +372,9 @@ def _simulate(
         x_bar = polar_state_image(G=G, G_star=G_star, y=y_bar, y_star=y_star)
         if has_pushers:
             p_img = object_to_image(H_IO=H_IO, p=pushing_obj)
-            r_img = np.linalg.norm(p_img - G, axis=1)
+            r_img = pusher_levers(
+                G=G, y=y_bar, p_img=p_img, lever=config.omega_lever
+            )
         else:
             p_img = np.full((2, 2), np.nan)
             r_img = np.full(2, math.inf)

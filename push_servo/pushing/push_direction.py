@@ -160,10 +160,17 @@ class PushDirection:
         return self.pushable & self.forward & self.reachable
 
 
-def _pushing_for(*, theta, size, mu, delta_gamma):
+def pushing_for_direction(*, theta, size, mu, delta_gamma, max_lever=None):
+    """``(pushable, PushingPoints)`` of the box for the motion direction at
+    angle ``theta`` (rad, object coordinates): pushable if eq. (58)-(61)
+    find both points on one face."""
     y_obj = np.array([math.cos(theta), math.sin(theta)])
     pts = box_pushing_points(
-        size=size, y_obj=y_obj, mu=mu, delta_gamma=delta_gamma
+        size=size,
+        y_obj=y_obj,
+        mu=mu,
+        delta_gamma=delta_gamma,
+        max_lever=max_lever,
     )
     ok = pts.feasible and pts.face_left == pts.face_right
     return ok, pts
@@ -177,6 +184,7 @@ def choose_push_direction(
     size=(1.0, 1.0),
     mu=None,
     delta_gamma=DEFAULT_DELTA_GAMMA,
+    max_lever=None,
     reachable: Callable[..., bool] | None = None,
     n_samples=720,
     refine=True,
@@ -194,6 +202,8 @@ def choose_push_direction(
             can be pushed in any direction (no eq. 59 restriction and no
             pushing points), as in P1 sec. 3.5 and 4.
         delta_gamma: the eq. (60)-(61) margin (rad).
+        max_lever: optional bound on the pushing points' distance from the
+            motion axis (``box_pushing_points``).
         reachable: optional ``reachable(y_obj=..., p_left=..., p_right=...)
             -> bool`` with object-coordinate arguments (``p_left`` and
             ``p_right`` are None when ``mu`` is None).
@@ -220,8 +230,12 @@ def choose_push_direction(
     pushing = [None] * n_samples
     if mu is not None:
         for i, th in enumerate(thetas):
-            pushable[i], pushing[i] = _pushing_for(
-                theta=th, size=size, mu=mu, delta_gamma=delta_gamma
+            pushable[i], pushing[i] = pushing_for_direction(
+                theta=th,
+                size=size,
+                mu=mu,
+                delta_gamma=delta_gamma,
+                max_lever=max_lever,
             )
     reach = np.ones(n_samples, dtype=bool)
     if reachable is not None:
@@ -274,7 +288,7 @@ def choose_push_direction(
             states=states,
             gains=gains,
             accept=lambda th: _accept(
-                th, states, size, mu, delta_gamma, reachable
+                th, states, size, mu, delta_gamma, max_lever, reachable
             ),
         )
     y_obj = np.array([math.cos(theta), math.sin(theta)])
@@ -285,20 +299,28 @@ def choose_push_direction(
     result.x_bar = x_best
     result.cost = float(lyapunov_cost(x_bar=x_best, gains=gains))
     if mu is not None:
-        result.pushing = _pushing_for(
-            theta=theta, size=size, mu=mu, delta_gamma=delta_gamma
+        result.pushing = pushing_for_direction(
+            theta=theta,
+            size=size,
+            mu=mu,
+            delta_gamma=delta_gamma,
+            max_lever=max_lever,
         )[1]
     return result
 
 
-def _accept(theta, states, size, mu, delta_gamma, reachable):
+def _accept(theta, states, size, mu, delta_gamma, max_lever, reachable):
     y_obj = np.array([math.cos(theta), math.sin(theta)])
     if not forward_motion_mask(x_bar=states(y_obj)):
         return False
     p = None
     if mu is not None:
-        ok, p = _pushing_for(
-            theta=theta, size=size, mu=mu, delta_gamma=delta_gamma
+        ok, p = pushing_for_direction(
+            theta=theta,
+            size=size,
+            mu=mu,
+            delta_gamma=delta_gamma,
+            max_lever=max_lever,
         )
         if not ok:
             return False

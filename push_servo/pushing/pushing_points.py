@@ -294,11 +294,16 @@ def polygon_centroid(*, points):
 
 
 def box_pushing_points(
-    *, size, y_obj, mu, delta_gamma=DEFAULT_DELTA_GAMMA
+    *, size, y_obj, mu, delta_gamma=DEFAULT_DELTA_GAMMA, max_lever=None
 ) -> PushingPoints:
-    """Pushing points of a box in object coordinates (``G`` at origin)."""
+    """Pushing points of a box in object coordinates (``G`` at origin).
+
+    ``max_lever`` (optional, object units) slides each point along its face
+    towards the motion axis until its lever arm ``|r_x|`` is at most that
+    (``limit_lever``).
+    """
     points, faces = box_contour(size=size)
-    return select_pushing_points(
+    pts = select_pushing_points(
         points=points,
         G=np.zeros(2),
         y=y_obj,
@@ -306,6 +311,40 @@ def box_pushing_points(
         delta_gamma=delta_gamma,
         face_ids=faces,
     )
+    if max_lever is not None and pts.feasible:
+        limit_lever(pushing=pts, points=points, y=y_obj, max_lever=max_lever)
+    return pts
+
+
+def limit_lever(*, pushing: PushingPoints, points, y, max_lever) -> None:
+    """Moves ``P_L`` and ``P_R`` along their chords so that their lever
+    arms about the motion axis through ``G`` (the origin), ``|r_x|`` with
+    ``x`` to the right of ``y``, are at most ``max_lever``; in place.
+
+    Why: with two pushers on one face, both keep pushing only while
+    ``|omega| <= v / |r_x|`` (P1 eq. 5, 43), so the box's tightest turn has
+    radius ``|r_x|``. Eq. (60)-(61) put the points near the face's ends;
+    nearer the axis the box turns more sharply, which large heading errors
+    close to the goal need.
+    """
+    points = np.asarray(points, dtype=float)
+    y = normalize(v=np.asarray(y, dtype=float))
+    x = np.array([y[1], -y[0]])
+    n = points.shape[0]
+    for name, chord, sign in (
+        ("p_left", pushing.chord_left, -1.0),
+        ("p_right", pushing.chord_right, 1.0),
+    ):
+        p = getattr(pushing, name)
+        if abs(p @ x) <= max_lever:
+            continue
+        a, b = points[chord], points[(chord + 1) % n]
+        da, db = a @ x, b @ x
+        if da == db:
+            continue
+        s = (sign * max_lever - da) / (db - da)
+        if 0.0 <= s <= 1.0:
+            setattr(pushing, name, a + s * (b - a))
 
 
 def image_to_object(*, H_IO, p):

@@ -199,9 +199,15 @@ class ParkConfig:
     k_e: float = 0.0
     tracking_deadband: float = 0.005
     # Lower than the true 0.5 on purpose: the compliant, position-controlled
-    # pushers hold a push direction only close to the face normal.
+    # pushers hold a push direction only close to the face normal (with 0.3,
+    # pushes 12-15 deg off the normal turned the box 18 deg in 1 s on its
+    # own, or stalled).
     mu: float = 0.1
     delta_gamma_deg: float = 10.0
+    # The pushing points' largest lever arm about the motion axis (m; 0:
+    # none): the box's tightest forward-only turn has this radius. At least
+    # ~0.085 keeps the two wrists (0.08 m collision spheres) apart.
+    max_pusher_lever: float = 0.12
     max_push_speed_px: float = 40.0
     standoff: float = 0.06
     clearance: float = 0.10
@@ -211,6 +217,24 @@ class ParkConfig:
     max_lead: float = 0.01
     max_side_lead: float = 0.03
     equal_leads: bool = True
+    # Turn tracking: the commanded image heading advances by the law's
+    # curvature omega / v times the box's measured forward progress; a lag
+    # e (rad) of the box behind it advances each pusher by k_turn e r_x (its
+    # lever arm), the lag counted at most max_turn_lag_deg.
+    k_turn: float = 1.0
+    max_turn_lag_deg: float = 6.0
+    # The eq. (44) distance of |omega| <= v / r: "norm" (P1's ||r||) or
+    # "lateral" (the pushers' lever arm about the motion direction).
+    omega_lever: str = "lateral"
+    # Slip compensation of PolarController: the time constant (s) of the
+    # estimate of the box's sideways slip; 0 turns it off. Off by default:
+    # with the turn tracking below, the measured "slip" is mostly the box
+    # turning about a point behind G, and compensating it made the heading
+    # overshoot worse (start (0.53, -0.05, 82): 9.1 deg left vs 3.6 off).
+    slip_time_constant: float = 0.0
+    # Plan with a rollout of the law (push_prediction): the cheapest
+    # direction predicted to converge.
+    predict: bool = True
     fingertip_radius: float = 0.02
     rho_tol_px: float = 2.0
     phi_tol_deg: float = 1.0

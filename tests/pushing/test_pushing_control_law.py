@@ -5,11 +5,13 @@ import math
 import numpy as np
 import pytest
 
+from push_servo.pushing.allocation import pushing_point_velocity
 from push_servo.pushing.control_law import (
     PolarGains,
     bound_distance,
     forward_motion_conditions,
     polar_control,
+    pusher_levers,
     saturated_control,
 )
 
@@ -60,3 +62,26 @@ def test_forward_motion_conditions_eq_42():
     bad = forward_motion_conditions(x_bar=[1.0, 0.3, 2.5])
     assert bad.alpha_ok and not bad.psi_ok and not bad.ok
     assert not forward_motion_conditions(x_bar=[1.0, 1.7, 1.7]).alpha_ok
+
+
+@pytest.mark.parametrize("lever", ["norm", "lateral"])
+def test_lateral_lever_is_where_a_pusher_stops(lever):
+    """At |omega| = v / r the limiting pusher's speed along y (P1 eq. 5) is
+    exactly 0 with the lateral lever, and still positive with ||r||."""
+    G = np.array([320.0, 240.0])
+    y = np.array([0.3, -0.95])
+    y /= np.linalg.norm(y)
+    p_img = np.array([[250.0, 330.0], [380.0, 350.0]])
+    r_left, r_right = pusher_levers(G=G, y=y, p_img=p_img, lever=lever)
+    v = 10.0
+    speeds = []
+    for omega in (v / r_left, -v / r_right):
+        v_points = [
+            pushing_point_velocity(v=v, omega=omega, y=y, r=p - G)
+            for p in p_img
+        ]
+        speeds.append(min(vp @ y for vp in v_points))
+    if lever == "lateral":
+        np.testing.assert_allclose(speeds, 0.0, atol=1e-9)
+    else:
+        assert min(speeds) > 0.0

@@ -162,3 +162,25 @@ def test_points_latched_in_object_coordinates_follow_the_object():
     np.testing.assert_allclose(
         object_to_image(H_IO=H1, p=pts.p_left), truth, atol=1e-8
     )
+
+
+@pytest.mark.parametrize("max_lever", [0.05, 0.09, 0.12])
+@pytest.mark.parametrize("theta_deg", [-90.0, -80.0, 0.0, 95.0])
+def test_lever_limit_keeps_points_on_their_face(theta_deg, max_lever):
+    size = (0.40, 0.30)
+    y = np.array([math.cos(math.radians(theta_deg)), 0.0])
+    y[1] = math.sin(math.radians(theta_deg))
+    free = box_pushing_points(size=size, y_obj=y, mu=0.3)
+    dut = box_pushing_points(size=size, y_obj=y, mu=0.3, max_lever=max_lever)
+    x = np.array([y[1], -y[0]])
+    for name, sign in (("p_left", -1.0), ("p_right", 1.0)):
+        p_free, p = getattr(free, name), getattr(dut, name)
+        lever = p @ x
+        assert sign * lever > 0.0
+        assert abs(lever) == pytest.approx(min(abs(p_free @ x), max_lever))
+        # Still on the box outline, on the same face as before.
+        on_x = abs(abs(p[0]) - size[0] / 2) < 1e-12
+        on_y = abs(abs(p[1]) - size[1] / 2) < 1e-12
+        assert on_x or on_y
+        assert dut.face_left == free.face_left
+    assert dut.face_left == dut.face_right

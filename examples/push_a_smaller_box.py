@@ -1,0 +1,33 @@
+"""Push a box of another size: the object is a scenario parameter.
+
+    python examples/push_a_smaller_box.py
+
+The box (its geometry, inertia and colour pattern) is generated from
+``scenario.box``; the controller is told the nominal size of the top face
+(object knowledge, like P1's box dimensions) and nothing else. Here a
+0.32 x 0.24 x 0.12 m box of 1.2 kg goes to the default goal.
+"""
+
+import dataclasses
+
+from push_servo.park.episode import run_park_episode
+from push_servo.scene.scenario import load_scenario
+
+
+def main() -> None:
+    scenario = load_scenario(
+        overrides=["box.size=[0.32, 0.24, 0.12]", "box.mass=1.2"]
+    )
+    # The same as --set on the command line; in Python one can also write:
+    scenario.box = dataclasses.replace(scenario.box, start=[0.56, 0.02, 93.0])
+    report = run_park_episode(scenario=scenario).report
+    print(
+        f"\nparked: {report['success']}  "
+        f"position error {1000 * report['final_position_error_m']:.1f} mm, "
+        f"yaw error {report['final_yaw_error_deg']:.2f} deg, "
+        f"pushing points (box frame, m) {report['pushing_points_obj_m']}"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -122,9 +122,20 @@ def main(argv=None) -> int:
     parser.add_argument("--first-seed", type=int, default=1)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", default="campaign")
+    parser.add_argument(
+        "--summarize",
+        action="store_true",
+        help="only summarize the episode reports already in --out",
+    )
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.summarize:
+        reports = [
+            json.loads(p.read_text())
+            for p in sorted(out.glob("episode_*.json"))
+        ]
+        return write_summary(reports, out=out, wall=None)
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     reports = []
     start = time.perf_counter()
@@ -146,9 +157,13 @@ def main(argv=None) -> int:
                 f"{report['failure_reason'] or ''}",
                 flush=True,
             )
-    reports.sort(key=lambda r: r["drawn"]["seed"])
+    return write_summary(reports, out=out, wall=time.perf_counter() - start)
+
+
+def write_summary(reports, *, out: Path, wall) -> int:
+    reports = sorted(reports, key=lambda r: r["drawn"]["seed"])
     summary = summarize(reports)
-    summary["wall_time_s"] = time.perf_counter() - start
+    summary["wall_time_s"] = wall
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     plot(reports, out / "campaign.png")
     print(json.dumps(summary, indent=2))

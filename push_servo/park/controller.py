@@ -124,7 +124,7 @@ def BuildParkController(
             mu=config.mu,
             delta_gamma=np.deg2rad(config.delta_gamma_deg),
             lever=config.omega_lever,
-            slip_time_constant=config.slip_time_constant,
+            reference=config.reference,
             update_period=period,
         )
     )
@@ -140,6 +140,7 @@ def BuildParkController(
             k_e=config.k_e,
             box_size=nominal.box_size,
             tracking_deadband=config.tracking_deadband,
+            reference=config.reference,
         )
     )
     builder.Connect(
@@ -296,7 +297,6 @@ def BuildParkController(
         builder.ExportOutput(polar.GetOutputPort(name), name)
     builder.ExportOutput(supervisor.GetOutputPort("plan"), "plan")
     builder.ExportOutput(supervisor.GetOutputPort("prediction"), "prediction")
-    builder.ExportOutput(polar.GetOutputPort("slip"), "slip")
     builder.ExportOutput(box["left"].GetOutputPort("corners"), "box_corners")
     diagram = builder.Build()
     diagram.set_name("park_controller")

@@ -474,6 +474,7 @@ class PushSupervisor(LeafSystem):
                 max_lever=config.max_pusher_lever or None,
                 gains=self._gains,
                 lever=config.omega_lever,
+                reference=config.reference,
             )
             if predicted is not None:
                 y_obj, p_obj = predicted.y_obj, predicted.pushing_obj

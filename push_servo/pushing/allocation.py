@@ -162,7 +162,7 @@ def allocate(
     return Allocation(**out)
 
 
-def rigid_pushing_point_velocity(*, v, omega, H_IO, y_obj, p_obj):
+def rigid_pushing_point_velocity(*, v, omega, H_IO, y_obj, p_obj, p_ref=None):
     """P1 eq. (5) in the object's metric top-face frame, mapped into the
     image: the image velocity of the box-fixed point ``p_obj`` when the box
     moves at ``v`` along ``y_obj`` and turns at ``omega`` about its centre.
@@ -176,14 +176,16 @@ def rigid_pushing_point_velocity(*, v, omega, H_IO, y_obj, p_obj):
     ``H_IO``. ``v`` is in image pixels per second, converted with the image
     scale along ``y_obj`` at the centre; ``omega`` is counter-clockwise
     seen from above (rad/s).
+
+    ``p_ref`` (object coordinates, default the centre) is the point that
+    moves at ``v`` along ``y_obj`` and about which the box turns.
     """
     y_obj = np.asarray(y_obj, float) / np.linalg.norm(y_obj)
-    p_obj = np.asarray(p_obj, float)
-    px_per_m = np.linalg.norm(
-        homography_jacobian(H=H_IO, p=np.zeros(2)) @ y_obj
-    )
-    v_obj = (v / px_per_m) * y_obj + omega * np.array([-p_obj[1], p_obj[0]])
-    return homography_jacobian(H=H_IO, p=p_obj) @ v_obj
+    p_ref = np.zeros(2) if p_ref is None else np.asarray(p_ref, float)
+    r = np.asarray(p_obj, float) - p_ref
+    px_per_m = np.linalg.norm(homography_jacobian(H=H_IO, p=p_ref) @ y_obj)
+    v_obj = (v / px_per_m) * y_obj + omega * np.array([-r[1], r[0]])
+    return homography_jacobian(H=H_IO, p=np.asarray(p_obj, float)) @ v_obj
 
 
 def rigid_tracking_velocity(*, H_IO, y_obj, p_obj, p_tool, k_e, deadband=0.0):

@@ -156,3 +156,33 @@ def saturated_control(
         saturated=abs(omega) < abs(omega_raw),
         forward=forward_motion_conditions(x_bar=x_bar),
     )
+
+
+REFERENCES = ("centre", "pushers")
+
+
+def check_reference(reference: str) -> str:
+    """Validates the name of a unicycle reference point."""
+    if reference not in REFERENCES:
+        raise ValueError(
+            f"reference must be one of {REFERENCES}, not {reference!r}"
+        )
+    return reference
+
+
+def reference_point(*, plan, reference: str) -> np.ndarray:
+    """The object-fixed point P1's unicycle model moves (object coords).
+
+    ``"centre"``: the box centre ``G`` (P1). ``"pushers"``: the midpoint of
+    the two pushing points of ``plan = [status, y (2), P_L (2), P_R (2)]``.
+    Two pushers that only push along ``y`` drive the box like the two
+    wheels of a differential drive: the point midway between them moves
+    along ``y`` and the box turns about it, so with this reference the
+    unicycle model of eq. (7) holds for the real contact, while with ``G``
+    it needs the pushers to slide sideways along the face (eq. 5).
+    """
+    if reference == "pushers":
+        pts = np.asarray(plan[3:7], float).reshape(2, 2)
+        if np.all(np.isfinite(pts)):
+            return pts.mean(axis=0)
+    return np.zeros(2)

@@ -54,6 +54,7 @@ from push_servo.pushing.camera_model import (
 from push_servo.pushing.control_law import (
     PolarGains,
     pusher_levers,
+    reference_point,
     saturated_control,
 )
 from push_servo.pushing.polar_state import (
@@ -130,6 +131,8 @@ class KinematicConfig:
     direction_samples: int = 720
     omega_saturation: bool = True
     omega_lever: str = "norm"
+    # The unicycle's reference point (control_law.reference_point).
+    reference: str = "centre"
     world_speed_model: str = "pushers"
     speed_scale_m_per_px: float = 0.001
     dt: float = 0.04
@@ -360,15 +363,19 @@ def simulate_loop(
     y_true = normalize(v=y_obj * to_true)
     pushing_true = pushing_obj * to_true
     H_T = object_homography(corners=target_corners, size=size_nom)
-    G_star, y_star = object_frame_in_image(H_IO=H_T, y_obj=y_obj)
+    q = reference_point(
+        plan=np.concatenate([[1.0], y_obj, np.ravel(pushing_obj)]),
+        reference=config.reference,
+    )
+    G_star, y_star = object_frame_in_image(H_IO=H_T, y_obj=y_obj, origin=q)
     y_star_W = _rot(goal[2]) @ y_true
     stop_phi = math.radians(config.stop_phi_deg)
     tools = None
     rows = []
     for k in range(n_steps + 1):
         H_IO = object_homography(corners=corners, size=size_nom)
-        G, y_bar = object_frame_in_image(H_IO=H_IO, y_obj=y_obj)
-        x_axis = object_frame_in_image(H_IO=H_IO, y_obj=x_obj)[1]
+        G, y_bar = object_frame_in_image(H_IO=H_IO, y_obj=y_obj, origin=q)
+        x_axis = object_frame_in_image(H_IO=H_IO, y_obj=x_obj, origin=q)[1]
         x_bar = polar_state_image(G=G, G_star=G_star, y=y_bar, y_star=y_star)
         if has_pushers:
             p_img = object_to_image(H_IO=H_IO, p=pushing_obj)
@@ -407,7 +414,7 @@ def simulate_loop(
         else:
             v_points = v_tools = np.full((2, 2), np.nan)
         r_W = pushing_true @ R.T
-        v_W, w_W = _world_twist(
+        v_W, v_side, w_W = _world_twist(
             config=config,
             H_IW=H_IW,
             pose=pose,
@@ -454,27 +461,38 @@ def simulate_loop(
         if has_pushers:
             tools = tools + dt * v_tools
         yaw_mid = pose[2] + 0.5 * w_W * dt
-        pose = pose + dt * np.array([*(v_W * (_rot(yaw_mid) @ y_true)), w_W])
+        x_true = np.array([y_true[1], -y_true[0]])
+        v_body = v_W * y_true + v_side * x_true
+        pose = pose + dt * np.array([*(_rot(yaw_mid) @ v_body), w_W])
         corners = observe(pose)
     return rows
 
 
 def _world_twist(*, config, H_IW, pose, y_W, r_W, cmd, v_points):
     model = config.world_speed_model
+    """``(v along y_W, v along x_W, omega)`` of the object's centre."""
     if model == "fixed":
-        return config.speed_scale_m_per_px * cmd.v, cmd.omega
+        return config.speed_scale_m_per_px * cmd.v, 0.0, cmd.omega
     if model == "image_scale":
         J = homography_jacobian(H=H_IW, p=pose[:2])
-        return cmd.v / np.linalg.norm(J @ y_W), cmd.omega
-    # "pushers": least-squares non-holonomic twist from both points.
+        return cmd.v / np.linalg.norm(J @ y_W), 0.0, cmd.omega
+    # "pushers": the least-squares rigid twist of the centre from both
+    # points' velocities; non-holonomic (no x component) with the "centre"
+    # reference, as P1 assumes. With the "pushers" reference the centre
+    # moves sideways when the box turns about the pushers' midpoint.
     p_W = pose[:2] + r_W
     J = homography_jacobian(H=H_IW, p=p_W)
     w = np.linalg.solve(J, v_points[..., None])[..., 0]
     # The world frame is right-handed: z x r = (-r_y, r_x).
+    x_W = np.array([y_W[1], -y_W[0]])
     cols = [np.tile(y_W, 2), perp(r=r_W, y_down=False).reshape(-1)]
+    if config.reference != "centre":
+        cols.insert(1, np.tile(x_W, 2))
     A = np.column_stack(cols)
     sol = np.linalg.lstsq(A, w.reshape(-1), rcond=None)[0]
-    return float(sol[0]), float(sol[1])
+    if config.reference == "centre":
+        return float(sol[0]), 0.0, float(sol[1])
+    return float(sol[0]), float(sol[1]), float(sol[2])
 
 
 def _stack(rows, key, shape):

@@ -7,16 +7,15 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 from push_servo.pushing.control_law import (
     PolarGains,
+    check_reference,
     pusher_levers,
+    reference_point,
     saturated_control,
 )
 from push_servo.pushing.polar_state import (
-    cross_z,
-    flip_image_y,
     object_frame_in_image,
     object_homography,
     polar_state_image,
-    wrap_angle,
 )
 from push_servo.pushing.push_direction import choose_push_direction
 from push_servo.pushing.pushing_points import (
@@ -26,10 +25,6 @@ from push_servo.pushing.pushing_points import (
 )
 
 _PLAN_SIZE = 7  # [latched, y_obj (2), P_L (2), P_R (2)] in object coords
-# Below this mean displacement per update (px) the slip is taken as 0.
-_SLIP_MIN_STEP_PX = 0.03
-_MAX_SLIP = math.radians(20.0)
-_SLIP_MAX_OMEGA = math.radians(3.0)
 
 
 class PolarController(LeafSystem):
@@ -54,7 +49,6 @@ class PolarController(LeafSystem):
         - object_velocity
         - pushing_points
         - object_frame
-        - slip
 
     Ports (image pixels, ``v`` down; angles counter-clockwise seen from
     above, see ``polar_state``):
@@ -74,22 +68,15 @@ class PolarController(LeafSystem):
       arms hold still).
     - ``pushing_points``: ``[u_L, v_L, u_R, v_R]``, the latched pushing
       points mapped into the current image (NaN if none).
-    - ``object_frame``: ``[u_G, v_G, y_u, y_v, x_u, x_v]``: the image mass
-      centre and the unit image directions of the object's motion axis
-      ``y`` and of its ``x`` axis (for eq. 5 and 65-67).
-    - ``slip``: 1-vector, the estimated slip angle (rad; 0 when slip
-      compensation is off).
+    - ``object_frame``: ``[u_G, v_G, y_u, y_v, x_u, x_v]``: the image of
+      the reference point (the mass centre ``G`` by default) and the unit
+      image directions of the object's motion axis ``y`` and of its ``x``
+      axis (for eq. 5 and 65-67).
 
-    Slip compensation (our addition). P1's model moves the object along
-    ``y``. A pushed box also slides a few degrees sideways (measured: 3-6
-    deg, steadily to one side); the law then settles where ``omega = 0``,
-    i.e. at ``phi = (k_alpha / k_phi) alpha`` with ``alpha`` about the slip,
-    which leaves a heading error of twice the slip or more. With
-    ``slip_time_constant > 0`` the mean image displacement of ``G`` per
-    update, in the ``(y, left of y)`` frame, is low-pass filtered and its
-    angle from ``y`` added to ``alpha``: ``alpha`` is then measured from
-    the direction the box actually moves in, and the equilibrium is again
-    ``alpha = phi = 0``.
+    With ``reference="pushers"`` (our addition) ``rho``, ``alpha`` and
+    ``phi`` are measured at the midpoint of the two pushing points instead
+    of ``G`` (``control_law.reference_point``): it is the point two pushers
+    drive along ``y`` like a differential drive.
 
     The plan (the object-fixed motion direction ``y_obj`` and the pushing
     points) is either given as parameters, or chosen from the first valid
@@ -113,9 +100,7 @@ class PolarController(LeafSystem):
         pushing_points_obj=None,
         omega_saturation=True,
         lever="norm",
-        slip_time_constant=0.0,
-        max_slip=_MAX_SLIP,
-        slip_max_omega=_SLIP_MAX_OMEGA,
+        reference="centre",
         update_period=0.04,
         reachable=None,
         direction_samples=720,
@@ -138,15 +123,9 @@ class PolarController(LeafSystem):
                 direction, ``|(z x r)^T y|``: the exact condition for both
                 pushers' forward speeds to stay >= 0 (``||r||`` is a
                 sufficient one, up to twice as strict on a box face).
-            slip_time_constant: > 0 turns on slip compensation: the
-                box's measured direction of motion, averaged with this time
-                constant (s), replaces ``y`` in ``alpha`` (see the class
-                note); 0 keeps P1's model (the object moves along ``y``).
-            max_slip: bound on the estimated slip angle (rad).
-            slip_max_omega: the estimate is updated only while the
-                commanded ``|omega|`` is below this (rad/s): a box that
-                turns about a point other than ``G`` (a pusher lagging the
-                face) moves ``G`` sideways without slipping.
+            reference: the point of the unicycle model: ``"centre"``
+                (P1's ``G``) or ``"pushers"`` (the midpoint of the pushing
+                points; see ``control_law.reference_point``).
             update_period: period of the latching update (s).
             reachable: optional predicate for ``choose_push_direction``.
             direction_samples: candidate directions on the circle.
@@ -162,6 +141,7 @@ class PolarController(LeafSystem):
         if lever not in ("norm", "lateral"):
             raise ValueError(f"lever must be 'norm' or 'lateral', not {lever}")
         self._lever = lever
+        self._reference = check_reference(reference)
         self._reachable = reachable
         self._samples = int(direction_samples)
         H_T = object_homography(corners=self._target, size=self._size)
@@ -191,16 +171,6 @@ class PolarController(LeafSystem):
         # When connected it replaces the internal latch.
         self._plan_port = self.DeclareVectorInputPort("plan", _PLAN_SIZE)
         self._plan_index = self.DeclareDiscreteState(plan)
-        # Slip estimate: [u_G, v_G (previous frame), has previous, mean
-        # displacement along y and to its left (px per update)].
-        self._slip_index = self.DeclareDiscreteState(np.zeros(5))
-        self._slip_beta = (
-            min(1.0, update_period / slip_time_constant)
-            if slip_time_constant > 0.0
-            else 0.0
-        )
-        self._max_slip = float(max_slip)
-        self._slip_max_omega = float(slip_max_omega)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=update_period, offset_sec=0.0, update=self._latch
         )
@@ -212,7 +182,6 @@ class PolarController(LeafSystem):
             "pushing_points", 4, self._calc_pushing_points
         )
         self.DeclareVectorOutputPort("object_frame", 6, self._calc_frame)
-        self.DeclareVectorOutputPort("slip", 1, self._calc_slip)
 
     # The plan -----------------------------------------------------------
 
@@ -262,10 +231,6 @@ class PolarController(LeafSystem):
         return np.asarray(self._corners_port.Eval(context), float).reshape(4, 2)
 
     def _latch(self, context, discrete_state):
-        if self._slip_beta > 0.0:
-            discrete_state.get_mutable_vector(self._slip_index).SetFromVector(
-                self._slip_update(context)
-            )
         plan = context.get_discrete_state(self._plan_index).get_value()
         if self._plan_port.HasValue(context):
             return EventStatus.Succeeded()
@@ -274,45 +239,6 @@ class PolarController(LeafSystem):
                 self._plan_from(self._corners(context))
             )
         return EventStatus.Succeeded()
-
-    def _slip_update(self, context):
-        """The next slip state: the mean displacement of ``G`` per update
-        in the ``(y, left of y)`` frame seen from above."""
-        state = np.array(
-            context.get_discrete_state(self._slip_index).get_value()
-        )
-        plan = self._current_plan(context)
-        if plan is None or plan[0] != 1.0 or not self._valid(context):
-            state[2] = 0.0
-            return state
-        H_IO = object_homography(
-            corners=self._corners(context), size=self._size
-        )
-        G, y_bar = object_frame_in_image(H_IO=H_IO, y_obj=plan[1:3])
-        out = self._evaluate(context)
-        turning = out is not None and abs(out[1].omega) > self._slip_max_omega
-        if state[2] > 0.5 and not turning:
-            a = flip_image_y(p=y_bar)
-            b = flip_image_y(p=G - state[0:2])
-            sample = np.array([a @ b, cross_z(a=a, b=b)])
-            state[3:5] += self._slip_beta * (sample - state[3:5])
-        state[0:2] = G
-        state[2] = 1.0
-        return state
-
-    def _slip(self, context) -> float:
-        """The estimated slip angle: from ``y`` to the box's direction of
-        motion, counter-clockwise seen from above (rad)."""
-        if self._slip_beta == 0.0:
-            return 0.0
-        along, left = context.get_discrete_state(self._slip_index).get_value()[
-            3:5
-        ]
-        if math.hypot(along, left) < _SLIP_MIN_STEP_PX or along <= 0.0:
-            return 0.0
-        return float(
-            np.clip(math.atan2(left, along), -self._max_slip, self._max_slip)
-        )
 
     # The law ------------------------------------------------------------
 
@@ -326,13 +252,15 @@ class PolarController(LeafSystem):
         H_IO = object_homography(
             corners=self._corners(context), size=self._size
         )
-        G, y_bar = object_frame_in_image(H_IO=H_IO, y_obj=y_obj)
+        q = reference_point(plan=plan, reference=self._reference)
+        G, y_bar = object_frame_in_image(H_IO=H_IO, y_obj=y_obj, origin=q)
         x_axis = object_frame_in_image(
-            H_IO=H_IO, y_obj=np.array([y_obj[1], -y_obj[0]])
+            H_IO=H_IO, y_obj=np.array([y_obj[1], -y_obj[0]]), origin=q
         )[1]
-        G_star, y_star = object_frame_in_image(H_IO=self._H_T, y_obj=y_obj)
+        G_star, y_star = object_frame_in_image(
+            H_IO=self._H_T, y_obj=y_obj, origin=q
+        )
         x_bar = polar_state_image(G=G, G_star=G_star, y=y_bar, y_star=y_star)
-        x_bar[1] = wrap_angle(angle=x_bar[1] + self._slip(context))
         p_img = np.full((2, 2), np.nan)
         r_left = r_right = math.inf
         if np.isfinite(pushing).all():
@@ -363,9 +291,6 @@ class PolarController(LeafSystem):
         output.SetFromVector(
             np.full(4, np.nan) if out is None else out[2].ravel()
         )
-
-    def _calc_slip(self, context, output):
-        output.SetFromVector([self._slip(context)])
 
     def _calc_frame(self, context, output):
         out = self._evaluate(context)

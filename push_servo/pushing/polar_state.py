@@ -216,7 +216,7 @@ def object_homography(*, corners, size=(1.0, 1.0)):
     return homography_from_points(src=canonical_corners(size=size), dst=corners)
 
 
-def object_frame_in_image(*, H_IO, y_obj, step=None):
+def object_frame_in_image(*, H_IO, y_obj, step=None, origin=None):
     """Image mass centre and unit image direction of ``y_obj``.
 
     Args:
@@ -224,6 +224,8 @@ def object_frame_in_image(*, H_IO, y_obj, step=None):
         y_obj: object-fixed direction(s), shape ``(..., 2)``.
         step: object-frame distance to the second point; default 1e-3 of
             the unit of the object coordinates (any value is exact).
+        origin: optional object-fixed point used instead of the centre
+            (the returned ``G`` is then its image).
 
     Returns:
         ``(G, y)``: ``G`` shape ``(2,)``; ``y`` unit, shape ``(..., 2)``, in
@@ -231,8 +233,9 @@ def object_frame_in_image(*, H_IO, y_obj, step=None):
     """
     y_obj = normalize(v=y_obj)
     step = 1e-3 if step is None else step
-    G = apply_homography(H=H_IO, p=np.zeros(2))
-    ahead = apply_homography(H=H_IO, p=step * y_obj)
+    q = np.zeros(2) if origin is None else np.asarray(origin, float)
+    G = apply_homography(H=H_IO, p=q)
+    ahead = apply_homography(H=H_IO, p=q + step * y_obj)
     return G, normalize(v=ahead - G)
 
 

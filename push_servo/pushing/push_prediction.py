@@ -72,6 +72,7 @@ def predict_push(
     pushing_obj,
     gains: PolarGains,
     lever="lateral",
+    reference="centre",
     duration=40.0,
     dt=0.08,
     position_tol=0.005,
@@ -87,6 +88,7 @@ def predict_push(
         pushing_obj: ``(2, 2)`` ``P_L``, ``P_R`` in object coordinates.
         gains: P1 eq. (24)-(25) gains.
         lever: the eq. (44) distance (``control_law.pusher_levers``).
+        reference: the unicycle's point (``control_law.reference_point``).
         duration, dt: the rollout's horizon and step (s).
         position_tol, yaw_tol_deg: what counts as converged.
     """
@@ -111,6 +113,7 @@ def predict_push(
         nominal_box_size_m=list(size),
         box_size_m=list(size),
         omega_lever=lever,
+        reference=reference,
         dt=dt,
         duration=duration,
     )
@@ -162,6 +165,7 @@ def choose_predicted_direction(
     max_lever,
     gains: PolarGains,
     lever="lateral",
+    reference="centre",
     stride_deg=3.0,
     max_tries=40,
 ) -> PredictedChoice | None:
@@ -207,6 +211,7 @@ def choose_predicted_direction(
             pushing_obj=p_obj,
             gains=gains,
             lever=lever,
+            reference=reference,
         )
         result = PredictedChoice(
             theta=th,

@@ -9,6 +9,7 @@ from push_servo.pushing.allocation import (
     rigid_tracking_velocity,
     tool_velocity,
 )
+from push_servo.pushing.control_law import check_reference, reference_point
 from push_servo.pushing.polar_state import object_homography
 
 
@@ -53,6 +54,7 @@ class PusherAllocation(LeafSystem):
         y_F=(0.0, 1.0),
         box_size=None,
         tracking_deadband=0.0,
+        reference="centre",
     ):
         """
         Args:
@@ -64,12 +66,17 @@ class PusherAllocation(LeafSystem):
                 as ``PolarController``'s).
             tracking_deadband: with ``box_size``, eq. (65) ignores lateral
                 offsets below this (m).
+            reference: with ``box_size``, the point that moves along ``y``
+                and about which the box turns: ``"centre"`` (P1) or
+                ``"pushers"``, the midpoint of the two pushing points (see
+                ``PolarController``).
         """
         super().__init__()
         self.set_name("pusher_allocation")
         self._k_e = float(k_e)
         self._box_size = None if box_size is None else tuple(box_size)
         self._deadband = float(tracking_deadband)
+        self._reference = check_reference(reference)
         self._x_F = np.asarray(x_F, float)
         self._y_F = np.asarray(y_F, float)
         self._ports = {
@@ -122,6 +129,7 @@ class PusherAllocation(LeafSystem):
             )
             return
         plan = values["plan"]
+        p_ref = reference_point(plan=plan, reference=self._reference)
         H_IO = object_homography(
             corners=values["box_corners"], size=self._box_size
         )
@@ -131,6 +139,7 @@ class PusherAllocation(LeafSystem):
             H_IO=H_IO,
             y_obj=plan[1:3],
             p_obj=plan[3 + 2 * side : 5 + 2 * side],
+            p_ref=p_ref,
         )
         v_track = rigid_tracking_velocity(
             H_IO=H_IO,

@@ -207,7 +207,7 @@ class ParkConfig:
     # The pushing points' largest lever arm about the motion axis (m; 0:
     # none): the box's tightest forward-only turn has this radius. At least
     # ~0.085 keeps the two wrists (0.08 m collision spheres) apart.
-    max_pusher_lever: float = 0.12
+    max_pusher_lever: float = 0.0
     max_push_speed_px: float = 40.0
     standoff: float = 0.06
     clearance: float = 0.10
@@ -221,17 +221,15 @@ class ParkConfig:
     # curvature omega / v times the box's measured forward progress; a lag
     # e (rad) of the box behind it advances each pusher by k_turn e r_x (its
     # lever arm), the lag counted at most max_turn_lag_deg.
-    k_turn: float = 1.0
+    k_turn: float = 0.0
     max_turn_lag_deg: float = 6.0
     # The eq. (44) distance of |omega| <= v / r: "norm" (P1's ||r||) or
     # "lateral" (the pushers' lever arm about the motion direction).
-    omega_lever: str = "lateral"
-    # Slip compensation of PolarController: the time constant (s) of the
-    # estimate of the box's sideways slip; 0 turns it off. Off by default:
-    # with the turn tracking below, the measured "slip" is mostly the box
-    # turning about a point behind G, and compensating it made the heading
-    # overshoot worse (start (0.53, -0.05, 82): 9.1 deg left vs 3.6 off).
-    slip_time_constant: float = 0.0
+    omega_lever: str = "norm"
+    # The point of P1's unicycle model: "centre" (G, P1) or "pushers" (the
+    # midpoint of the two pushing points, which two pushers drive like a
+    # differential drive; see control_law.reference_point).
+    reference: str = "centre"
     # Plan with a rollout of the law (push_prediction): the cheapest
     # direction predicted to converge.
     predict: bool = True

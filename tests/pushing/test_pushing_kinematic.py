@@ -20,8 +20,10 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 from pydrake.common.yaml import yaml_load_typed
 
+from push_servo.pushing.control_law import PolarGains
 from push_servo.pushing.kinematic import (
     CameraConfig,
     KinematicConfig,
@@ -170,3 +172,30 @@ def test_infeasible_start_is_reported():
     assert not res.feasible and res.reason
     assert res.t.size == 0
     assert kinematic_report(res)["summary"]["feasible"] is False
+
+
+@pytest.mark.parametrize("start", [(0.52, 0.04, 98.0), (0.53, -0.05, 82.0)])
+def test_pushers_reference_converges(start):
+    """The law on the pushers' midpoint (a differential drive) parks the
+    box too: the centre ends on the goal and the heading on the goal's."""
+    config = KinematicConfig(
+        gains=PolarGains(0.25, 1.4, 0.6),
+        camera=CameraConfig(
+            position_m=[1.30, 0.075, 1.35],
+            look_at_m=[0.5, 0.075, 0.0],
+            focal_px=560.0,
+        ),
+        start_pose=list(start),
+        goal_pose=[0.74, 0.0, 90.0],
+        mu=0.1,
+        max_pusher_lever_m=0.12,
+        omega_lever="lateral",
+        reference="pushers",
+        k_e=0.0,
+        duration=60.0,
+    )
+    result = run_kinematic(config=config)
+    pose = result.pose_W[-1]
+    assert np.hypot(pose[0] - 0.74, pose[1]) < 0.002
+    assert abs(math.degrees(pose[2]) - 90.0) < 0.5
+    assert result.v.min() >= 0.0

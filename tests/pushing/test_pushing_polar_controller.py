@@ -12,11 +12,8 @@ from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.polar_state import (
     apply_homography,
     canonical_corners,
-    flip_image_y,
-    homography_jacobian,
     object_homography,
     polar_state_from_corners,
-    signed_angle,
 )
 from push_servo.pushing.push_direction import choose_push_direction
 from push_servo.pushing.pushing_points import object_to_image
@@ -176,50 +173,3 @@ def test_pusher_allocation_matches_plain_functions():
     np.testing.assert_array_equal(
         dut.GetOutputPort("tool_velocity_left").Eval(context), [0.0, 0.0]
     )
-
-
-@pytest.mark.parametrize("slip_deg", [-6.0, 4.0])
-def test_slip_estimate_is_the_image_angle_of_the_motion(slip_deg):
-    """A box moving steadily at slip_deg (world) off its motion axis: the
-    estimate converges to the image angle between J y and J d (J the
-    table-to-image Jacobian at G), and alpha is shifted by it."""
-    y_obj = np.array([0.0, -1.0])
-    pose = np.array([0.45, 0.2, 0.3])
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    y_W = np.array([[c, -s], [s, c]]) @ y_obj
-    a = math.radians(slip_deg)
-    d_W = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-    d_W = d_W @ y_W
-    dut = PolarController(
-        target_corners=TARGET,
-        gains=GAINS,
-        box_size=SIZE,
-        mu=0.5,
-        y_obj=y_obj,
-        slip_time_constant=0.5,
-    )
-    context = dut.CreateDefaultContext()
-    dut.GetInputPort("box_valid").FixValue(context, [1.0])
-    step = 0.002  # m per 40 ms update
-    for k in range(100):
-        corners = _corners(pose + np.append(k * step * d_W, 0.0))
-        dut.GetInputPort("box_corners").FixValue(context, corners.ravel())
-        context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
-    p = np.array([0.55, -0.75, 1.25])
-    cam = PinholeCamera(
-        R_WC=look_at_rotation(p_WC=p, p_WT=[0.55, 0.05, 0]),
-        p_WC=p,
-        focal_px=550.0,
-    )
-    G_W = pose[:2] + 99 * step * d_W
-    J = homography_jacobian(H=cam.plane_homography(), p=G_W)
-    expected = signed_angle(a=flip_image_y(p=J @ y_W), b=flip_image_y(p=J @ d_W))
-    slip = dut.GetOutputPort("slip").Eval(context)[0]
-    assert math.degrees(slip) == pytest.approx(math.degrees(expected), abs=0.1)
-    assert abs(math.degrees(expected) - slip_deg) < 3.0
-    raw = polar_state_from_corners(
-        corners=corners, target_corners=TARGET, y_obj=y_obj, size=SIZE
-    )
-    x_bar = dut.GetOutputPort("polar_state").Eval(context)
-    assert x_bar[1] == pytest.approx(raw[1] + slip, abs=1e-9)
-    assert x_bar[2] == pytest.approx(raw[2], abs=1e-12)

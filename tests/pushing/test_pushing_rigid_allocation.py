@@ -132,3 +132,33 @@ def test_tracking_only_corrects_lateral_offsets_beyond_the_deadband(camera):
     assert beyond @ towards > 0.9 * np.linalg.norm(beyond) * np.linalg.norm(
         towards
     )
+
+
+@pytest.mark.parametrize("omega", [-0.3, 0.2])
+def test_pushers_reference_is_a_differential_drive(camera, omega):
+    """About the pushers' midpoint M, both pushing points move only along
+    y (no sliding along the face), at v -/+ omega r_x, as two wheels."""
+    pose = np.array([0.6, 0.05, np.deg2rad(100.0)])
+    y_obj = np.array([0.0, -1.0])
+    x_obj = np.array([y_obj[1], -y_obj[0]])
+    P = np.array([[0.12, 0.15], [-0.10, 0.15]])
+    M = P.mean(axis=0)
+    corners, _ = camera.project(
+        p_W=box_points(pose=pose, p_obj=canonical_corners(size=SIZE))
+    )
+    H_IO = object_homography(corners=corners, size=SIZE)
+    v_m = 0.04  # m/s of M along y
+    px_per_m = np.linalg.norm(homography_jacobian(H=H_IO, p=M) @ y_obj)
+    for p in P:
+        v_img = rigid_pushing_point_velocity(
+            v=v_m * px_per_m,
+            omega=omega,
+            H_IO=H_IO,
+            y_obj=y_obj,
+            p_obj=p,
+            p_ref=M,
+        )
+        v_obj = np.linalg.solve(homography_jacobian(H=H_IO, p=p), v_img)
+        r_x = (p - M) @ x_obj
+        assert v_obj @ x_obj == pytest.approx(0.0, abs=1e-12)
+        assert v_obj @ y_obj == pytest.approx(v_m + omega * r_x, rel=1e-9)

@@ -30,6 +30,7 @@ from push_servo.control.tool_kinematics import ToolPointKinematics
 from push_servo.park.supervisor import PushSupervisor, SupervisorModels
 from push_servo.perception.box_detection import detect_box_top
 from push_servo.perception.box_features import BoxFeatures
+from push_servo.perception.fiducials import TargetTransfer, detect_fiducials
 from push_servo.perception.tool_features import ToolFeatures
 from push_servo.perception.validity import AllValid
 from push_servo.pushing.control_law import PolarGains
@@ -102,7 +103,7 @@ def BuildParkController(
     names = [arm.name for arm in nominal.arms]
     period, offset = nominal.camera_period, nominal.camera_offset
 
-    box, tools = {}, {}
+    box, tools, image_ports = {}, {}, {}
     for side in SIDES:
         box[side] = builder.AddSystem(BoxFeatures(period=period, offset=offset))
         box[side].set_name(f"{side}_box_features")
@@ -112,6 +113,7 @@ def BuildParkController(
         tools[side].set_name(f"{side}_tool_features")
         image = builder.ExportInput(box[side].get_input_port(), f"{side}_image")
         builder.ConnectInput(image, tools[side].get_input_port())
+        image_ports[side] = image
 
     corners_T = target_corners(target_image=target_image)
     polar = builder.AddSystem(
@@ -183,6 +185,21 @@ def BuildParkController(
             allocation.GetOutputPort(f"tool_velocity_{side}"),
             supervisor.GetInputPort(f"tool_velocity_{side}"),
         )
+    # A zoom: static fiducials seen in the target image give the map of the
+    # target into the current image (perception.fiducials).
+    fiducials_T = detect_fiducials(rgb=np.asarray(target_image.data)[:, :, :3])
+    if fiducials_T is not None:
+        transfer = builder.AddSystem(
+            TargetTransfer(
+                target_fiducials=fiducials_T, period=period, offset=offset
+            )
+        )
+        builder.ConnectInput(image_ports["left"], transfer.get_input_port())
+        for system in (polar, supervisor):
+            builder.Connect(
+                transfer.GetOutputPort("H_CT"),
+                system.GetInputPort("target_transfer"),
+            )
     for name in (
         "polar_state",
         "object_velocity",

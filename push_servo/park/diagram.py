@@ -54,7 +54,7 @@ def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
     built = BuildSceneDiagram(scenario=goal)
     context = built.diagram.CreateDefaultContext()
     camera = built.diagram.GetSubsystemByName("left_camera")
-    image = camera.color_image_output_port().Eval(
+    image = camera.GetOutputPort("color_image").Eval(
         camera.GetMyContextFromRoot(context)
     )
     copy = ImageRgba8U(image.width(), image.height())

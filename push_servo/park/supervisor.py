@@ -51,6 +51,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from push_servo.park.top_plane import Plane, fit_top_plane, lift_pixel
 from push_servo.pushing.control_law import PolarGains
 from push_servo.pushing.polar_state import (
+    apply_homography,
     object_frame_in_image,
     object_homography,
     wrap_angle,
@@ -117,7 +118,8 @@ _ARM_SIZE = 15
 # d, settle timer, plan (7), enabled, y3 (3), time of the last update,
 # the commanded image heading of the box (integral of omega), the plan's
 # prediction [converges, position error, yaw error (deg), time], the
-# box's image centre at the last update.
+# box's image centre at the last update, the image scale (zoom) of the
+# target transfer when the top plane was fitted.
 _G = dict(
     phase=0,
     clock=1,
@@ -131,8 +133,9 @@ _G = dict(
     theta_ref=19,
     prediction=slice(20, 24),
     G_last=slice(24, 26),
+    plane_scale=26,
 )
-_G_SIZE = 26
+_G_SIZE = 27
 
 
 @dc.dataclass
@@ -165,6 +168,7 @@ class PushSupervisor(LeafSystem):
         - object_frame
         - tool_velocity_left
         - tool_velocity_right
+        - target_transfer (optional)
         output_ports:
         - plan
         - prediction
@@ -174,6 +178,12 @@ class PushSupervisor(LeafSystem):
         - Xdot_sd_{arm}
         - enable_{arm}
         - phase
+
+    ``target_transfer`` (optional, ``perception.fiducials``): the map of
+    target-image pixels into the current image when the zoom changes; the
+    plan then uses the mapped target, and the top plane is fitted again
+    whenever the zoom has changed by more than 0.2 % (the nominal 3-D
+    reconstruction of the same table changes with the zoom).
 
     ``tool_left`` / ``tool_right`` route the markers of the arms that push
     the left and right pushing points to ``PusherAllocation``, whose
@@ -221,6 +231,7 @@ class PushSupervisor(LeafSystem):
             ("object_frame", 6),
             ("tool_velocity_left", 2),
             ("tool_velocity_right", 2),
+            ("target_transfer", 9),
         ):
             self._in[name] = self.DeclareVectorInputPort(name, size)
 
@@ -288,6 +299,37 @@ class PushSupervisor(LeafSystem):
 
     def _plane(self, g) -> Plane:
         return Plane(n=g[_G["plane_n"]], d=float(g[_G["plane_d"]]))
+
+    def _transfer(self, context):
+        """``H_CT`` (3x3) if ``target_transfer`` is connected, else None."""
+        port = self._in["target_transfer"]
+        if not port.HasValue(context):
+            return None
+        return np.asarray(port.Eval(context), float).reshape(3, 3)
+
+    def _target_corners(self, context):
+        """The target corners, mapped into the current image if needed."""
+        corners = np.asarray(self._models.target_corners, float)
+        H = self._transfer(context)
+        if H is None:
+            return corners
+        return apply_homography(H=H, p=corners.reshape(4, 2))
+
+    def _zoom(self, context) -> float:
+        H = self._transfer(context)
+        if H is None:
+            return 1.0
+        return math.sqrt(abs(np.linalg.det(H[:2, :2]))) / H[2, 2]
+
+    def _fit_plane(self, context, g) -> None:
+        plane, _ = fit_top_plane(
+            rig=self._models.rig,
+            corners_left=self._eval(context, "box_corners_left"),
+            corners_right=self._eval(context, "box_corners_right"),
+        )
+        g[_G["plane_n"]] = plane.n
+        g[_G["plane_d"]] = plane.d
+        g[_G["plane_scale"]] = self._zoom(context)
 
     def _features_ok(self, context) -> bool:
         names = ["box_valid_left", "box_valid_right"] + [
@@ -445,9 +487,10 @@ class PushSupervisor(LeafSystem):
         p_arms = np.array(
             [self._eval(context, f"marker_pixel_{arm}") for arm in self._arms]
         )
+        target = self._target_corners(context)
         choice = choose_push_direction(
             corners=corners,
-            target_corners=models.target_corners,
+            target_corners=target,
             gains=self._gains,
             size=models.box_size,
             mu=config.mu,
@@ -467,7 +510,7 @@ class PushSupervisor(LeafSystem):
             predicted = choose_predicted_direction(
                 choice=choice,
                 corners=corners,
-                target_corners=models.target_corners,
+                target_corners=target,
                 size=models.box_size,
                 mu=config.mu,
                 delta_gamma=math.radians(config.delta_gamma_deg),
@@ -486,13 +529,7 @@ class PushSupervisor(LeafSystem):
                     pred.time,
                 ]
         g[_G["plan"]] = np.concatenate([[1.0], y_obj, p_obj.ravel()])
-        plane, _ = fit_top_plane(
-            rig=models.rig,
-            corners_left=corners,
-            corners_right=self._eval(context, "box_corners_right"),
-        )
-        g[_G["plane_n"]] = plane.n
-        g[_G["plane_d"]] = plane.d
+        self._fit_plane(context, g)
         # Give each pushing point to the nearer arm (in the image).
         p_img = object_to_image(H_IO=H_IO, p=p_obj)
         straight = np.linalg.norm(p_img[0] - p_arms[0]) + np.linalg.norm(
@@ -587,6 +624,8 @@ class PushSupervisor(LeafSystem):
 
     def _push(self, context, g, arm_state) -> Phase:
         config, rig = self._config, self._models.rig
+        if abs(self._zoom(context) / g[_G["plane_scale"]] - 1.0) > 2e-3:
+            self._fit_plane(context, g)
         plane = self._plane(g)
         state = self._eval(context, "polar_state")
         done = (

@@ -44,6 +44,7 @@ class PolarController(LeafSystem):
         - box_corners
         - box_valid
         - plan (optional)
+        - target_transfer (optional)
         output_ports:
         - polar_state
         - object_velocity
@@ -61,6 +62,9 @@ class PolarController(LeafSystem):
     - ``plan`` (optional): ``[status, y_obj (2), P_L (2), P_R (2)]`` in
       object coordinates, made elsewhere (``PushSupervisor``); status 1 is
       a plan, 0 none yet. When connected it replaces the internal latch.
+    - ``target_transfer`` (optional): 9-vector ``H_CT``, row-major, mapping
+      target-image pixels into the current image (a zoom; see
+      ``perception.fiducials``); the target is used as mapped.
     - ``polar_state``: ``[rho_bar (px), alpha_bar, phi_bar (rad)]``; NaN
       while no plan exists or the corners are invalid.
     - ``object_velocity``: ``[v (px/s), omega (rad/s)]``; zero while no
@@ -170,6 +174,10 @@ class PolarController(LeafSystem):
         # P_R (2)] in object coordinates, status 1 feasible, 0 none yet.
         # When connected it replaces the internal latch.
         self._plan_port = self.DeclareVectorInputPort("plan", _PLAN_SIZE)
+        # Optional: H_CT (row-major 3x3), the map of target-image pixels to
+        # the current image (perception.fiducials.TargetTransfer), for a
+        # camera whose zoom changes.
+        self._transfer_port = self.DeclareVectorInputPort("target_transfer", 9)
         self._plan_index = self.DeclareDiscreteState(plan)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=update_period, offset_sec=0.0, update=self._latch
@@ -227,6 +235,14 @@ class PolarController(LeafSystem):
             return None
         return self._plan_from(self._corners(context))
 
+    def _target_homography(self, context):
+        """Object -> image homography of the target, in the current image
+        when ``target_transfer`` is connected."""
+        if not self._transfer_port.HasValue(context):
+            return self._H_T
+        H_CT = np.asarray(self._transfer_port.Eval(context), float)
+        return H_CT.reshape(3, 3) @ self._H_T
+
     def _corners(self, context):
         return np.asarray(self._corners_port.Eval(context), float).reshape(4, 2)
 
@@ -258,7 +274,7 @@ class PolarController(LeafSystem):
             H_IO=H_IO, y_obj=np.array([y_obj[1], -y_obj[0]]), origin=q
         )[1]
         G_star, y_star = object_frame_in_image(
-            H_IO=self._H_T, y_obj=y_obj, origin=q
+            H_IO=self._target_homography(context), y_obj=y_obj, origin=q
         )
         x_bar = polar_state_image(G=G, G_star=G_star, y=y_bar, y_star=y_star)
         p_img = np.full((2, 2), np.nan)

@@ -39,6 +39,7 @@ from push_servo.scene.stereo_head_mount import StereoHeadMount
 
 IIWA_URL = "package://push_servo/iiwa14/iiwa14.sdf"
 TABLE_URL = "package://push_servo/table/table.sdf"
+FIDUCIALS_URL = "package://push_servo/fiducials/fiducials.sdf"
 NUM_ARM_JOINTS = 7
 
 
@@ -135,6 +136,11 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
     plant.WeldFrames(
         plant.world_frame(), plant.GetFrameByName("table_top", table)
     )
+    if scenario.fiducials:
+        (fiducials,) = parser.AddModels(url=FIDUCIALS_URL)
+        plant.WeldFrames(
+            plant.world_frame(), plant.GetFrameByName("fiducials", fiducials)
+        )
     # The box is rendered from the template behind models/box/box.sdf, so
     # that a scenario can change its size and mass.
     box = None

@@ -102,6 +102,16 @@ class HeadMove:
 
 
 @dc.dataclass
+class ZoomStep:
+    """From ``time`` (s) the focal length ramps linearly over ``duration``
+    (s) to ``focal_scale`` times the configured one."""
+
+    time: float = 8.0
+    duration: float = 1.0
+    focal_scale: float = 0.9
+
+
+@dc.dataclass
 class StereoHeadConfig:
     """A stereo head looking at the table.
 
@@ -111,7 +121,9 @@ class StereoHeadConfig:
     the focal length of both cameras in pixels (it overrides
     ``camera.focal``). ``camera`` carries the rest of the intrinsics and
     the rate (Drake's ``CameraConfig``; its pose fields are ignored).
-    ``moves`` changes the head's pose during the run (P2 sec. III-F).
+    ``moves`` changes the head's pose during the run (P2 sec. III-F);
+    ``zooms`` changes the focal length of both cameras (``ZoomCamera``).
+    Neither is told to the controller.
     """
 
     position: list[float] = dc.field(default_factory=lambda: [1.30, 0, 1.35])
@@ -121,6 +133,8 @@ class StereoHeadConfig:
     focal_px: float = 560.0
     camera: CameraConfig = dc.field(default_factory=_default_camera)
     moves: list[HeadMove] = dc.field(default_factory=list)
+    # A motorised zoom (both cameras): focal-length steps during the run.
+    zooms: list[ZoomStep] = dc.field(default_factory=list)
 
 
 @dc.dataclass
@@ -255,6 +269,9 @@ class Scenario:
     box: BoxConfig = dc.field(default_factory=BoxConfig)
     stereo_head: StereoHeadConfig = dc.field(default_factory=StereoHeadConfig)
     cameras_enabled: bool = True
+    # Four cyan discs on the table (models/fiducials): static image points
+    # from which the controller measures a zoom (TargetTransfer).
+    fiducials: bool = False
     recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     track: TrackConfig = dc.field(default_factory=TrackConfig)

@@ -26,6 +26,7 @@ from push_servo.scene.stereo_head_mount import (
     StereoHeadMount,
     head_pose_schedule,
 )
+from push_servo.scene.zoom_camera import ZoomCamera
 
 
 def look_at_rotation(
@@ -134,20 +135,31 @@ def AddStereoHead(
     ports = {}
     for camera in camera_configs(config=config) if cameras_enabled else []:
         add_renderer(scene_graph=scene_graph, camera=camera)
-        color, depth = camera.MakeCameras()
-        sensor = builder.AddSystem(
-            RgbdSensor(
-                parent_id=mount.frame_id,
-                X_PB=X_HC[camera.name],
-                color_camera=color,
-                depth_camera=depth,
+        if config.zooms:
+            sensor = builder.AddSystem(
+                ZoomCamera(
+                    parent_id=mount.frame_id,
+                    X_PB=X_HC[camera.name],
+                    camera=camera,
+                    zooms=config.zooms,
+                )
             )
-        )
+            image = sensor.GetOutputPort("color_image")
+            query = sensor.GetInputPort("query_object")
+        else:
+            color, depth = camera.MakeCameras()
+            sensor = builder.AddSystem(
+                RgbdSensor(
+                    parent_id=mount.frame_id,
+                    X_PB=X_HC[camera.name],
+                    color_camera=color,
+                    depth_camera=depth,
+                )
+            )
+            image = sensor.color_image_output_port()
+            query = sensor.query_object_input_port()
         sensor.set_name(f"{camera.name}_camera")
-        builder.Connect(
-            scene_graph.get_query_output_port(),
-            sensor.query_object_input_port(),
-        )
+        builder.Connect(scene_graph.get_query_output_port(), query)
         hold = builder.AddSystem(
             ZeroOrderHold(
                 period_sec=1.0 / camera.fps,
@@ -157,6 +169,6 @@ def AddStereoHead(
             )
         )
         hold.set_name(f"{camera.name}_image_hold")
-        builder.Connect(sensor.color_image_output_port(), hold.get_input_port())
+        builder.Connect(image, hold.get_input_port())
         ports[camera.name] = hold.get_output_port()
     return ports, mount

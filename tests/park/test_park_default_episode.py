@@ -8,37 +8,11 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from push_servo.park.contact_monitor import contact_summary
 from push_servo.park.diagram import BuildParkDiagram, box_pose_errors
 from push_servo.park.plots import write_park_plots
 from push_servo.park.supervisor import Phase
 from push_servo.scene.scenario import Scenario
-
-
-def arm_touches(*, plant, scene_graph, context, arms):
-    """Pairs (arm, other) in contact, other being the table or the other
-    arm; the fingertips touching the box are expected."""
-    query = scene_graph.get_query_output_port().Eval(
-        scene_graph.GetMyContextFromRoot(context)
-    )
-    owner = {}
-    for arm in arms:
-        for instance in (arm.iiwa, arm.tool):
-            for body_index in plant.GetBodyIndices(instance):
-                body = plant.get_body(body_index)
-                for geometry in plant.GetCollisionGeometriesForBody(body):
-                    owner[geometry] = arm.config.name
-    table = plant.GetModelInstanceByName("table")
-    for body_index in plant.GetBodyIndices(table):
-        for geometry in plant.GetCollisionGeometriesForBody(
-            plant.get_body(body_index)
-        ):
-            owner[geometry] = "table"
-    touching = set()
-    for pair in query.ComputePointPairPenetration():
-        a, b = owner.get(pair.id_A), owner.get(pair.id_B)
-        if a and b and a != b:
-            touching.add(tuple(sorted((a, b))))
-    return touching
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +24,7 @@ def episode():
     plant = built.scene.plant
     controller_context = built.controller.GetMyContextFromRoot(context)
     phase_port = built.controller.GetOutputPort("phase")
-    tilts, touches = [], set()
+    tilts = []
     t = 0.0
     while t < scenario.park.max_time:
         t += 0.5
@@ -61,12 +35,6 @@ def episode():
             scenario=scenario,
         )
         tilts.append(tilt)
-        touches |= arm_touches(
-            plant=plant,
-            scene_graph=built.scene.scene_graph,
-            context=context,
-            arms=built.scene.arms,
-        )
         if Phase(int(phase_port.Eval(controller_context)[0])) in (
             Phase.DONE,
             Phase.FAILED,
@@ -78,11 +46,15 @@ def episode():
         scenario=scenario,
     )
     phase = Phase(int(phase_port.Eval(controller_context)[0]))
+    monitor = built.contact_monitor
+    contacts = contact_summary(
+        monitor.get_output_port().Eval(monitor.GetMyContextFromRoot(context))
+    )
     return dict(
         position=position,
         yaw=yaw,
         tilts=np.array(tilts),
-        touches=touches,
+        contacts=contacts,
         phase=phase,
         built=built,
         context=context,
@@ -100,7 +72,12 @@ def test_box_never_tilts(episode):
 
 
 def test_arms_touch_neither_the_table_nor_each_other(episode):
-    assert not episode["touches"], episode["touches"]
+    """The contact monitor (100 Hz, ground truth): the tools touch the box,
+    and no arm touches the table, the other arm, or the box with a link."""
+    contacts = episode["contacts"]
+    assert contacts["tool_box"]["samples"] > 100, contacts
+    for kind in ("arm_arm", "arm_table", "arm_box"):
+        assert contacts[kind]["samples"] == 0, contacts
 
 
 def test_plots_are_written(episode, tmp_path):

@@ -1,0 +1,109 @@
+"""Static fiducials and the zoom transfer of the target image.
+
+With a zoom the camera's centre stays put and only its intrinsics change,
+so the current image is a homography of the image at the old zoom, ``H =
+K_now K_then^-1``, for every scene point at any depth (no calibration
+needed: ``H`` is measured). Four static cyan discs on the table
+(``models/fiducials``) give ``H`` from the target image to the current
+image (``transfer_homography``); the target corners mapped by ``H`` are the
+goal as the camera sees it now, and P1's image law keeps parking the box at
+its true goal.
+
+``detect_fiducials`` finds the discs (HSV band, connected components,
+centroids) and orders them by angle about their mean, which a zoom keeps.
+"""
+
+import cv2
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
+
+from push_servo.perception.sampling import image_rgb
+
+FIDUCIAL_HUE = (80, 100)
+"""OpenCV hue band of the cyan discs (hue 90); the box's yellow (25) and
+magenta (150) and the markers' green (60) and blue (120) are outside."""
+NUM_FIDUCIALS = 4
+
+
+def detect_fiducials(
+    *, rgb: np.ndarray, min_area: int = 12, count: int = NUM_FIDUCIALS
+) -> np.ndarray | None:
+    """``(count, 2)`` disc centroids (px) ordered by angle about their mean,
+    or None unless exactly ``count`` discs are seen."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    mask = cv2.inRange(
+        hsv,
+        np.array([FIDUCIAL_HUE[0], 120, 60], np.uint8),
+        np.array([FIDUCIAL_HUE[1], 255, 255], np.uint8),
+    )
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
+    blobs = [
+        centroids[i]
+        for i in range(1, n)
+        if stats[i, cv2.CC_STAT_AREA] >= min_area
+    ]
+    if len(blobs) != count:
+        return None
+    points = np.asarray(blobs, float)
+    d = points - points.mean(axis=0)
+    return points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))]
+
+
+def transfer_homography(*, target: np.ndarray, current: np.ndarray):
+    """The 3x3 map of target-image points to the current image, fitted to
+    the ordered fiducials.
+
+    A zoom of a camera with square pixels scales the image about the
+    principal point, ``u' = s u + t``: three unknowns, fitted by least
+    squares (four fiducials near one edge of the image would leave a
+    general homography ill-conditioned where the box is).
+    ``cv2.findHomography`` on the same points is the test's reference.
+    """
+    target = np.asarray(target, float)
+    current = np.asarray(current, float)
+    n = len(target)
+    A = np.zeros((2 * n, 3))
+    A[0::2, 0], A[0::2, 1] = target[:, 0], 1.0
+    A[1::2, 0], A[1::2, 2] = target[:, 1], 1.0
+    s, tu, tv = np.linalg.lstsq(A, current.reshape(-1), rcond=None)[0]
+    return np.array([[s, 0.0, tu], [0.0, s, tv], [0.0, 0.0, 1.0]])
+
+
+class TargetTransfer(LeafSystem):
+    """The homography from the target image to the current image, measured
+    on static fiducials (module docstring).
+
+    .. pydrake_system::
+
+        name: TargetTransfer
+        input_ports:
+        - image
+        output_ports:
+        - H_CT
+
+    ``H_CT`` is the row-major 3x3 homography (9) mapping a target-image
+    pixel to the current image; the identity until the fiducials are seen,
+    and the last measurement while they are hidden. Updated once per frame
+    (``period``, ``offset``), like the feature systems.
+    """
+
+    def __init__(self, *, target_fiducials, period: float, offset: float):
+        super().__init__()
+        self.set_name("target_transfer")
+        self._target = np.asarray(target_fiducials, float).reshape(-1, 2)
+        self.DeclareAbstractInputPort("image", Value(ImageRgba8U()))
+        self._H = self.DeclareDiscreteState(np.eye(3).ravel())
+        self.DeclareStateOutputPort("H_CT", self._H)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=period, offset_sec=offset, update=self._update
+        )
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        rgb = image_rgb(port=self.get_input_port(), context=context)
+        current = None if rgb is None else detect_fiducials(rgb=rgb)
+        if current is not None:
+            H = transfer_homography(target=self._target, current=current)
+            discrete_state.get_mutable_vector(self._H).SetFromVector(H.ravel())
+        return EventStatus.Succeeded()

@@ -181,9 +181,10 @@ class PushSupervisor(LeafSystem):
 
     ``target_transfer`` (optional, ``perception.fiducials``): the map of
     target-image pixels into the current image when the zoom changes; the
-    plan then uses the mapped target, and the top plane is fitted again
-    whenever the zoom has changed by more than 0.2 % (the nominal 3-D
-    reconstruction of the same table changes with the zoom).
+    plan then uses the mapped target, and the stored 3-D points (waypoints,
+    desired points, top plane) are re-expressed when the zoom changes, as
+    the nominal 3-D reconstruction of the same table changes with it
+    (``_follow_zoom``).
 
     ``tool_left`` / ``tool_right`` route the markers of the arms that push
     the left and right pushing points to ``PusherAllocation``, whose
@@ -321,6 +322,32 @@ class PushSupervisor(LeafSystem):
             return 1.0
         return math.sqrt(abs(np.linalg.det(H[:2, :2]))) / H[2, 2]
 
+    def _follow_zoom(self, context, g, arm_state) -> None:
+        """Re-expresses the stored 3-D points after a zoom.
+
+        The nominal stereo model triangulates with fixed focal lengths: when
+        both cameras zoom by ``k`` the disparities grow by ``k``, so every
+        reconstructed point (marker, corners) keeps its ``x, y`` and has its
+        depth divided by ``k``, in the left camera's frame (the principal
+        point stays). The waypoints, the desired points and the top plane
+        are mapped the same way, so that they stay where they were on the
+        table; ``k`` is the change of the measured transfer's scale.
+        """
+        zoom = self._zoom(context)
+        k = zoom / g[_G["plane_scale"]]
+        if abs(k - 1.0) <= 1e-4:
+            return
+        S = np.array([1.0, 1.0, 1.0 / k])
+        for a in arm_state.values():
+            for key in ("p0", "p1", "pd", "vd"):
+                a[_ARM[key]] = a[_ARM[key]] * S
+        # n . p = d with p = S^-1 p': the plane's normal becomes S^-1 n.
+        n = g[_G["plane_n"]] / S
+        norm = np.linalg.norm(n)
+        g[_G["plane_n"]] = n / norm
+        g[_G["plane_d"]] = g[_G["plane_d"]] / norm
+        g[_G["plane_scale"]] = zoom
+
     def _fit_plane(self, context, g) -> None:
         plane, _ = fit_top_plane(
             rig=self._models.rig,
@@ -422,6 +449,8 @@ class PushSupervisor(LeafSystem):
         g[_G["t_last"]] = t
         g[_G["enabled"]] = 1.0 if ok else 0.0
         clock = g[_G["clock"]]
+        if phase != Phase.WAIT:
+            self._follow_zoom(context, g, arm_state)
         if ok:
             if phase == Phase.WAIT:
                 phase = self._plan(context, g, arm_state)
@@ -624,8 +653,6 @@ class PushSupervisor(LeafSystem):
 
     def _push(self, context, g, arm_state) -> Phase:
         config, rig = self._config, self._models.rig
-        if abs(self._zoom(context) / g[_G["plane_scale"]] - 1.0) > 2e-3:
-            self._fit_plane(context, g)
         plane = self._plane(g)
         state = self._eval(context, "polar_state")
         done = (

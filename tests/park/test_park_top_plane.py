@@ -1,6 +1,7 @@
 """The top plane from stereo corners, and pixels lifted onto it."""
 
 import numpy as np
+import pytest
 
 from push_servo.park.top_plane import fit_top_plane, lift_pixel, lift_velocity
 from push_servo.stereo.rig import StereoRig, intrinsics_matrix, project_points
@@ -62,3 +63,30 @@ def test_lifted_velocity_matches_finite_differences():
         expected,
         rtol=1e-3,
     )
+
+
+def test_a_zoom_divides_the_nominal_depth():
+    """What PushSupervisor._follow_zoom assumes: pixels zoomed by k about
+    the principal point, triangulated with the unchanged nominal model, give
+    the same x, y and the depth over k; the plane fitted to zoomed corners
+    is the old plane mapped by diag(1, 1, 1/k)."""
+    from push_servo.stereo.triangulation import triangulate_points
+
+    nominal = rig()
+    k = 1.15
+    centre = np.array([319.5, 239.5])
+    corners, _ = tilted_square(
+        centre=np.array([0.05, 0.1, 1.4]), normal=[0.1, -0.6, -1.0]
+    )
+    uv_l, uv_r = project_points(rig=nominal, p_ClQ=corners)
+    zoom_l, zoom_r = centre + k * (uv_l - centre), centre + k * (uv_r - centre)
+    before = triangulate_points(rig=nominal, uv_l=uv_l, uv_r=uv_r)
+    after = triangulate_points(rig=nominal, uv_l=zoom_l, uv_r=zoom_r)
+    np.testing.assert_allclose(after, before * [1.0, 1.0, 1.0 / k], atol=1e-9)
+    old, _ = fit_top_plane(rig=nominal, corners_left=uv_l, corners_right=uv_r)
+    new, _ = fit_top_plane(
+        rig=nominal, corners_left=zoom_l, corners_right=zoom_r
+    )
+    n = old.n / np.array([1.0, 1.0, 1.0 / k])
+    np.testing.assert_allclose(new.n, n / np.linalg.norm(n), atol=1e-9)
+    assert new.d == pytest.approx(old.d / np.linalg.norm(n), abs=1e-9)

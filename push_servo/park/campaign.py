@@ -97,7 +97,7 @@ def failure_reason(report: dict) -> str | None:
     if report["success"]:
         return None
     contacts = report["contacts"]
-    if report["final_phase"] == "FAILED":
+    if not report.get("planned", True):
         return "unpushable: no feasible push direction (planner refused)"
     if contacts["arm_arm"]["samples"] or contacts["arm_table"]["samples"]:
         return "collision: an arm touched the other arm or the table"
@@ -112,4 +112,7 @@ def failure_reason(report: dict) -> str | None:
         return "unpushable: the forward-only turn bound (predicted)"
     if report["final_phase"] in ("DONE", "RETREAT"):
         return "slip: parked in the image but not on the table"
-    return "slip: the box did not follow the pushers as planned"
+    return (
+        "slip: the box did not follow the law as the rollout did "
+        "(predicted to converge)"
+    )

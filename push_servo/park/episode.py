@@ -142,6 +142,7 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
         "max_box_tilt_deg": max_tilt,
         "time_to_converge_s": sim_time if phase == Phase.DONE else None,
         "phase_times_s": phase_times,
+        "planned": bool(plan[0] == 1.0),
         "push_direction_obj": [float(plan[1]), float(plan[2])],
         "pushing_points_obj_m": [float(v) for v in plan[3:7]],
         "plan_prediction": {

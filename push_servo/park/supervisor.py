@@ -30,8 +30,11 @@ Phases (``Phase``):
   point, which moves with the box) is kept between ``preload`` and
   ``max_lead``, so the tool presses on the face and follows it.
 - ``RETREAT``: once the image errors stay under ``rho_tol_px`` and
-  ``phi_tol_deg`` for ``settle_time``, the markers back off and rise.
-- ``DONE``.
+  ``phi_tol_deg`` for ``settle_time``, the markers back off and rise; also
+  when the push has stalled (no progress in ``rho`` or ``phi`` for
+  ``stall_time``).
+- ``DONE``, or ``FAILED`` after a stalled push or when no push is
+  feasible.
 
 When a feature is lost (box or a marker in either image) both arms hold
 still (``enable`` = 0) and the phase clock stops; it resumes when the
@@ -119,7 +122,8 @@ _ARM_SIZE = 15
 # the commanded image heading of the box (integral of omega), the plan's
 # prediction [converges, position error, yaw error (deg), time], the
 # box's image centre at the last update, the image scale (zoom) of the
-# target transfer when the top plane was fitted.
+# target transfer when the top plane was fitted, the stall monitor [time
+# without progress, best rho (px), best |phi| (rad), stalled].
 _G = dict(
     phase=0,
     clock=1,
@@ -134,8 +138,9 @@ _G = dict(
     prediction=slice(20, 24),
     G_last=slice(24, 26),
     plane_scale=26,
+    stall=slice(27, 31),
 )
-_G_SIZE = 27
+_G_SIZE = 31
 
 
 @dc.dataclass
@@ -467,7 +472,8 @@ class PushSupervisor(LeafSystem):
                     clock >= a[_ARM["t0"]] + a[_ARM["T"]]
                     for a in arm_state.values()
                 ):
-                    phase = Phase.DONE
+                    stalled = g[_G["stall"]][3] > 0.5
+                    phase = Phase.FAILED if stalled else Phase.DONE
         g[_G["phase"]] = float(phase)
         discrete_state.get_mutable_vector(self._global).SetFromVector(g)
         for arm in self._arms:
@@ -651,6 +657,27 @@ class PushSupervisor(LeafSystem):
         g[_G["theta_ref"]] = heading + error
         return error
 
+    def _stalled(self, g, state) -> bool:
+        """True once neither rho nor |phi| has improved (by 0.5 px or 0.2
+        deg) for ``stall_time`` s: the forward-only law has run out of
+        room (v ~ 0 with an error left); the arms then retreat and the
+        supervisor ends in FAILED."""
+        stall = g[_G["stall"]]
+        if not np.all(np.isfinite(state)):
+            return False
+        rho, phi = float(state[0]), abs(float(state[2]))
+        if stall[1] == 0.0 or rho < stall[1] - 0.5:
+            stall[1] = rho
+            stall[0] = 0.0
+        if stall[2] == 0.0 or phi < stall[2] - math.radians(0.2):
+            stall[2] = phi
+            stall[0] = 0.0
+        stall[0] += self._period
+        if stall[0] >= self._config.stall_time:
+            stall[3] = 1.0
+        g[_G["stall"]] = stall
+        return bool(stall[3] > 0.5)
+
     def _push(self, context, g, arm_state) -> Phase:
         config, rig = self._config, self._models.rig
         plane = self._plane(g)
@@ -661,7 +688,8 @@ class PushSupervisor(LeafSystem):
             and abs(math.degrees(state[2])) < config.phi_tol_deg
         )
         g[_G["settle"]] = g[_G["settle"]] + self._period if done else 0.0
-        if g[_G["settle"]] >= config.settle_time:
+        stalled = self._stalled(g, state)
+        if g[_G["settle"]] >= config.settle_time or stalled:
             for arm in self._arms:
                 a = arm_state[arm]
                 start = a[_ARM["pd"]]

@@ -251,6 +251,9 @@ class ParkConfig:
     rho_tol_px: float = 2.0
     phi_tol_deg: float = 1.0
     settle_time: float = 0.5
+    # Give up (retreat, FAILED) when neither rho nor phi improves for this
+    # long (s): the forward-only law has no room left.
+    stall_time: float = 8.0
     max_time: float = 45.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0

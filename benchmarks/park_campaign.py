@@ -29,8 +29,10 @@ def _episode(seed: int) -> dict:
     base = Scenario()
     base.park = dc.replace(base.park, max_time=MAX_TIME_S)
     scenario, drawn = campaign_scenario(seed=seed, base=base)
-    episode = run_park_episode(scenario=scenario, stream=None)
-    report = episode.report
+    try:
+        report = run_park_episode(scenario=scenario, stream=None).report
+    except Exception as e:  # Reported, so that one error does not end all.
+        return {"drawn": drawn, "error": f"{type(e).__name__}: {e}"}
     report["drawn"] = drawn
     report["failure_reason"] = failure_reason(report)
     return report
@@ -142,11 +144,14 @@ def main(argv=None) -> int:
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(args.jobs) as pool:
         for report in pool.imap_unordered(_episode, seeds):
-            reports.append(report)
             seed = report["drawn"]["seed"]
             (out / f"episode_{seed:03d}.json").write_text(
                 json.dumps(report, indent=2)
             )
+            if "error" in report:
+                print(f"seed {seed}: ERROR {report['error']}", flush=True)
+                continue
+            reports.append(report)
             print(
                 f"[{len(reports)}/{args.episodes}] seed {seed}: "
                 f"{'ok  ' if report['success'] else 'FAIL'} "
@@ -161,7 +166,14 @@ def main(argv=None) -> int:
 
 
 def write_summary(reports, *, out: Path, wall) -> int:
-    reports = sorted(reports, key=lambda r: r["drawn"]["seed"])
+    from push_servo.park.campaign import failure_reason
+
+    reports = sorted(
+        (r for r in reports if "error" not in r),
+        key=lambda r: r["drawn"]["seed"],
+    )
+    for r in reports:
+        r["failure_reason"] = failure_reason(r)
     summary = summarize(reports)
     summary["wall_time_s"] = wall
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -61,6 +61,7 @@ def test_sdf_files_found():
         "tools/pusher_tool_right.sdf",
         "table/table.sdf",
         "box/box.sdf",
+        "fiducials/fiducials.sdf",
     }
 
 

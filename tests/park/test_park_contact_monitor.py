@@ -10,8 +10,9 @@ from push_servo.scene.builder import AddHoldingControllers, AddScene
 from push_servo.scene.scenario import Scenario
 
 
-@pytest.fixture(scope="module")
-def resting():
+def _scene_with_monitor():
+    """The held scene (no cameras) with a ContactMonitor: (diagram, scene,
+    monitor)."""
     scenario = Scenario(cameras_enabled=False)
     builder = DiagramBuilder()
     scene = AddScene(builder=builder, scenario=scenario)
@@ -20,7 +21,12 @@ def resting():
     builder.Connect(
         scene.plant.get_contact_results_output_port(), dut.get_input_port()
     )
-    diagram = builder.Build()
+    return builder.Build(), scene, dut
+
+
+@pytest.fixture(scope="module")
+def resting():
+    diagram, scene, dut = _scene_with_monitor()
     simulator = Simulator(diagram)
     simulator.AdvanceTo(0.5)
     context = dut.GetMyContextFromRoot(simulator.get_context())
@@ -51,15 +57,7 @@ def test_resting_scene_records_no_contact_class(resting):
 
 def test_box_placed_on_a_fingertip_is_a_tool_box_contact():
     """Drop the box onto the left fingertip: the monitor sees tool_box."""
-    scenario = Scenario(cameras_enabled=False)
-    builder = DiagramBuilder()
-    scene = AddScene(builder=builder, scenario=scenario)
-    AddHoldingControllers(builder=builder, scene=scene)
-    dut = builder.AddSystem(ContactMonitor(scene=scene))
-    builder.Connect(
-        scene.plant.get_contact_results_output_port(), dut.get_input_port()
-    )
-    diagram = builder.Build()
+    diagram, scene, dut = _scene_with_monitor()
     context = diagram.CreateDefaultContext()
     plant = scene.plant
     plant_context = plant.GetMyContextFromRoot(context)
@@ -68,7 +66,7 @@ def test_box_placed_on_a_fingertip_is_a_tool_box_contact():
     box = plant.GetBodyByName("box")
     X_WB = plant.GetFreeBodyPose(plant_context, box)
     # The box's bottom face 1 cm into the fingertip sphere.
-    height = scenario.box.size[2]
+    height = Scenario().box.size[2]
     X_WB.set_translation(p_WT + [0, 0, height / 2 + 0.02 - 0.01])
     plant.SetFreeBodyPose(plant_context, box, X_WB)
     simulator = Simulator(diagram, context)

@@ -41,7 +41,10 @@ def run(args) -> int:
             built=built,
             context=episode.context,
             out_dir=args.plots,
-            target_corners=target_corners(target_image=built.target_image),
+            target_corners=target_corners(
+                target_image=built.target_image,
+                box_size=built.scenario.box.size[:2],
+            ),
         ):
             print(f"wrote {path}")
     if args.record:

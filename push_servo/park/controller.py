@@ -28,7 +28,10 @@ from push_servo.control.adaptive_controller import (
 )
 from push_servo.control.tool_kinematics import ToolPointKinematics
 from push_servo.park.supervisor import PushSupervisor, SupervisorModels
-from push_servo.perception.box_detection import detect_box_top
+from push_servo.perception.box_detection import (
+    BoxDetectionParams,
+    detect_box_top,
+)
 from push_servo.perception.box_features import BoxFeatures
 from push_servo.perception.fiducials import TargetTransfer, detect_fiducials
 from push_servo.perception.tool_features import ToolFeatures
@@ -36,6 +39,7 @@ from push_servo.perception.validity import AllValid
 from push_servo.pushing.control_law import PolarGains
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.pusher_allocation import PusherAllocation
+from push_servo.scene.box_model import patch_square_in_face
 from push_servo.scene.scenario import ParkConfig
 from push_servo.stereo.rig import StereoRig
 from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
@@ -73,10 +77,23 @@ class TargetNotFound(ConfigError):
     """The target image does not show the box top (an impossible goal)."""
 
 
-def target_corners(*, target_image: ImageRgba8U) -> np.ndarray:
+def box_detection_params(*, box_size) -> BoxDetectionParams:
+    """Detector parameters for a box of the given nominal top-face size
+    (where its corner patch is)."""
+    return dc.replace(
+        BoxDetectionParams(),
+        patch_square_in_face=patch_square_in_face(size=box_size),
+    )
+
+
+def target_corners(
+    *, target_image: ImageRgba8U, box_size=(0.40, 0.30)
+) -> np.ndarray:
     """The ordered box-top corners in the target image."""
     rgb = np.asarray(target_image.data)[:, :, :3]
-    detection = detect_box_top(rgb=rgb)
+    detection = detect_box_top(
+        rgb=rgb, params=box_detection_params(box_size=box_size)
+    )
     if not detection.valid:
         raise TargetNotFound(
             "the goal pose does not put the box top in view of the left "
@@ -105,7 +122,13 @@ def BuildParkController(
 
     box, tools, image_ports = {}, {}, {}
     for side in SIDES:
-        box[side] = builder.AddSystem(BoxFeatures(period=period, offset=offset))
+        box[side] = builder.AddSystem(
+            BoxFeatures(
+                period=period,
+                offset=offset,
+                params=box_detection_params(box_size=nominal.box_size),
+            )
+        )
         box[side].set_name(f"{side}_box_features")
         tools[side] = builder.AddSystem(
             ToolFeatures(names=names, period=period, offset=offset)
@@ -115,7 +138,9 @@ def BuildParkController(
         builder.ConnectInput(image, tools[side].get_input_port())
         image_ports[side] = image
 
-    corners_T = target_corners(target_image=target_image)
+    corners_T = target_corners(
+        target_image=target_image, box_size=nominal.box_size
+    )
     polar = builder.AddSystem(
         PolarController(
             target_corners=corners_T,

@@ -106,6 +106,22 @@ def _g(x: float) -> str:
     return f"{x:.6g}"
 
 
+PATCH_SIDE = 0.07
+PATCH_INSET = 0.02
+
+
+def patch_square_in_face(*, size) -> tuple[tuple[float, float], ...]:
+    """Where the magenta patch lies on the top face of a box of ``size``,
+    in the face coordinates of ``BoxDetectionParams.patch_square_in_face``
+    (fractions along x and y from corner 1 and corner 2): object knowledge
+    for the detector."""
+    sx, sy = float(size[0]), float(size[1])
+    return tuple(
+        ((s - PATCH_INSET - PATCH_SIDE) / s, (s - PATCH_INSET) / s)
+        for s in (sx, sy)
+    )
+
+
 def box_sdf(*, size: list[float], mass: float) -> str:
     """The SDF text of a box of ``size`` (x, y, z in m) and ``mass`` (kg)
     with its body frame at the centre and the corner pattern on top."""
@@ -115,7 +131,7 @@ def box_sdf(*, size: list[float], mass: float) -> str:
             f"box size {size} and mass {mass} must be positive, sides > 0.1 m"
         )
     hx, hy, hz = sx / 2, sy / 2, sz / 2
-    patch = 0.07
+    patch = PATCH_SIDE
     return BOX_SDF_TEMPLATE.format(
         sx_=_g(sx),
         sy_=_g(sy),
@@ -130,7 +146,7 @@ def box_sdf(*, size: list[float], mass: float) -> str:
         slab_z=_g(hz + 0.001),
         slab_top=_g(hz + 0.002),
         patch_top=_g(hz + 0.003),
-        px=_g(hx - 0.02 - patch / 2),
-        py=_g(hy - 0.02 - patch / 2),
+        px=_g(hx - PATCH_INSET - patch / 2),
+        py=_g(hy - PATCH_INSET - patch / 2),
         pz=_g(hz + 0.0025),
     )

@@ -40,3 +40,38 @@ def test_other_size_has_the_solid_box_inertia(size, mass):
 def test_bad_size_is_refused():
     with pytest.raises(ValueError, match="box size"):
         box_sdf(size=[0.4, 0.0, 0.15], mass=2.0)
+
+
+def test_patch_square_matches_the_detector_default():
+    from push_servo.perception.box_detection import BoxDetectionParams
+    from push_servo.scene.box_model import patch_square_in_face
+
+    np.testing.assert_allclose(
+        patch_square_in_face(size=(0.40, 0.30)),
+        BoxDetectionParams().patch_square_in_face,
+        atol=1e-4,
+    )
+
+
+def test_a_smaller_box_is_detected_with_its_own_patch_square():
+    from pydrake.systems.analysis import Simulator
+
+    from push_servo.park.controller import box_detection_params
+    from push_servo.perception.box_detection import detect_box_top
+    from push_servo.scene.builder import BuildSceneDiagram
+    from push_servo.scene.scenario import load_scenario
+
+    size = [0.32, 0.24, 0.12]
+    scenario = load_scenario(overrides=[f"box.size={size}"])
+    built = BuildSceneDiagram(scenario=scenario)
+    simulator = Simulator(built.diagram)
+    simulator.AdvanceTo(0.0)
+    image = built.diagram.GetOutputPort("left_image").Eval(
+        simulator.get_context()
+    )
+    rgb = np.asarray(image.data)[:, :, :3]
+    assert not detect_box_top(rgb=rgb).valid  # The 0.40 x 0.30 default.
+    detection = detect_box_top(
+        rgb=rgb, params=box_detection_params(box_size=size[:2])
+    )
+    assert detection.valid, detection.reason

@@ -5,7 +5,8 @@
 The box (its geometry, inertia and colour pattern) is generated from
 ``scenario.box``; the controller is told the nominal size of the top face
 (object knowledge, like P1's box dimensions) and nothing else. Here a
-0.32 x 0.24 x 0.12 m box of 1.2 kg goes to the default goal.
+0.34 x 0.26 x 0.15 m box of 1.5 kg goes to the default goal (the tools'
+markers sit at the top of a 0.15 m box, see models/tools).
 """
 
 import dataclasses
@@ -16,10 +17,10 @@ from push_servo.scene.scenario import load_scenario
 
 def main() -> None:
     scenario = load_scenario(
-        overrides=["box.size=[0.32, 0.24, 0.12]", "box.mass=1.2"]
+        overrides=["box.size=[0.34, 0.26, 0.15]", "box.mass=1.5"]
     )
     # The same as --set on the command line; in Python one can also write:
-    scenario.box = dataclasses.replace(scenario.box, start=[0.56, 0.02, 93.0])
+    scenario.box = dataclasses.replace(scenario.box, start=[0.54, 0.02, 92.0])
     report = run_park_episode(scenario=scenario).report
     print(
         f"\nparked: {report['success']}  "

@@ -97,6 +97,8 @@ def failure_reason(report: dict) -> str | None:
     if report["success"]:
         return None
     contacts = report["contacts"]
+    if report["final_phase"] == "WAIT":
+        return "features lost: the box or a marker never seen in both images"
     if not report.get("planned", True):
         return "unpushable: no feasible push direction (planner refused)"
     if contacts["arm_arm"]["samples"] or contacts["arm_table"]["samples"]:

@@ -34,6 +34,16 @@ def test_bad_value_type_exits_2():
     assert "heavy" in result.stderr and "Traceback" not in result.stderr
 
 
+def test_value_outside_its_choices_exits_2_naming_it():
+    result = push_servo(
+        "park", "--set", "park.omega_lever=sideways", "--duration", "0"
+    )
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "park.omega_lever" in lines[0], result.stderr
+    assert "sideways" in lines[0]
+
+
 def test_missing_scenario_file_exits_2_naming_it(tmp_path):
     missing = tmp_path / "no_such_scenario.yaml"
     result = push_servo("scene", "--scenario", str(missing))

@@ -14,7 +14,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.sensors import CameraConfig
 
-from push_servo.config_io import load_config
+from push_servo.config_io import ConfigError, load_config
 
 DIAGRAMS_DIR = Path(__file__).resolve().parents[2] / "diagrams"
 DEFAULT_SCENARIO = DIAGRAMS_DIR / "default.yaml"
@@ -287,8 +287,34 @@ def load_scenario(
     *, filename: str | Path | None = None, overrides: list[str] | None = None
 ) -> Scenario:
     """Loads a scenario file (the default one if None) with overrides."""
-    return load_config(
+    scenario = load_config(
         schema=Scenario,
         filename=DEFAULT_SCENARIO if filename is None else filename,
         overrides=overrides,
     )
+    check_scenario(scenario=scenario)
+    return scenario
+
+
+_CHOICES = {
+    "park.omega_lever": ("norm", "lateral"),
+    "park.reference": ("centre", "pushers"),
+}
+
+
+def check_scenario(*, scenario: Scenario) -> None:
+    """Raises ConfigError (one line) for a value outside its choices."""
+    for key, choices in _CHOICES.items():
+        value = scenario
+        for name in key.split("."):
+            value = getattr(value, name)
+        if value not in choices:
+            raise ConfigError(
+                f"{key}: {value!r} is not one of {', '.join(choices)}"
+            )
+    for i, zoom in enumerate(scenario.stereo_head.zooms):
+        if not (zoom.focal_scale > 0.0 and zoom.duration >= 0.0):
+            raise ConfigError(
+                f"stereo_head.zooms[{i}]: focal_scale must be > 0 and "
+                f"duration >= 0 (got {zoom.focal_scale}, {zoom.duration})"
+            )

@@ -7,6 +7,11 @@ the Python code of each component; what is left is Drake's C++ (the plant
 step and the VTK rendering of both cameras). cProfile slows the Python
 parts, so read the shares, not the absolute figures, and compare with the
 realtime factor of an unprofiled run printed first.
+
+The C++ rest is then split with two direct measurements from the same run:
+the plant alone (the scene without cameras, arms held, same duration) and
+the rendering (two cameras x 25 Hz x duration x the measured time of one
+640x480 frame, ``bench_scene.time_render``).
 """
 
 import argparse
@@ -14,10 +19,11 @@ import cProfile
 import pstats
 import time
 
+from bench_scene import time_render, time_scene
 from pydrake.systems.analysis import Simulator
 
 from push_servo.park.diagram import BuildParkDiagram
-from push_servo.scene.scenario import load_scenario
+from push_servo.scene.scenario import Scenario, load_scenario
 
 # Group -> substrings of a profile entry's file name or function name. The
 # regressor's Drake dynamics calls and OpenCV's calls are builtins, matched
@@ -89,6 +95,19 @@ def main() -> None:
         f"  {'Drake C++ (plant, rendering), rest':36s} {rest:6.1f} s  "
         f"{100 * rest / total:4.0f} %"
     )
+    plant = time_scene(
+        scenario=Scenario(cameras_enabled=False), duration=args.duration
+    )
+    scenario = load_scenario()
+    frames = 2 * scenario.stereo_head.camera.fps * args.duration
+    render = frames * time_render(width=640, height=480)
+    print(f"split of the unprofiled {wall:.1f} s (direct measurements):")
+    for name, seconds in (
+        ("plant (scene without cameras)", plant),
+        (f"rendering ({frames:.0f} frames)", render),
+        ("controllers, features, framework", wall - plant - render),
+    ):
+        print(f"  {name:36s} {seconds:6.1f} s  {100 * seconds / wall:4.0f} %")
 
 
 if __name__ == "__main__":

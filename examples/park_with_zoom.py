@@ -11,9 +11,15 @@ Two things keep it working without calibration:
   image into the current one (``perception.fiducials.TargetTransfer``), so
   the goal is compared with the box in today's pixels.
 - P2's 3-D visual space is rebuilt from the nominal stereo model, which
-  the zoom makes wrong by 15 %; the supervisor refits the box's top plane
-  when the zoom changes and the adaptive torque controllers absorb the
+  the zoom makes wrong by 15 %. Under a zoom by k that model divides every
+  reconstructed depth by k, so the supervisor re-expresses its stored
+  points by the measured k, and the adaptive torque controllers absorb the
   changed image Jacobian.
+
+Measured (one run): rho, alpha and phi stay continuous through the zoom and
+the push does not pause. The box ends 0.4 mm from its goal but 4.8 deg off
+in heading, outside the 2 deg tolerance: the same stall at the end of the
+push as in the campaign's failures (README, "The parking campaign").
 """
 
 import sys

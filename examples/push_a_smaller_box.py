@@ -7,6 +7,9 @@ The box (its geometry, inertia and colour pattern) is generated from
 (object knowledge, like P1's box dimensions) and nothing else. Here a
 0.34 x 0.26 x 0.15 m box of 1.5 kg goes to the default goal (the tools'
 markers sit at the top of a 0.15 m box, see models/tools).
+
+Measured (one run): 7.2 mm from the goal and 3.5 deg off in heading,
+outside the 2 deg tolerance (the heading stall at the end of the push).
 """
 
 import dataclasses

@@ -2,10 +2,14 @@
 
     python examples/park_box.py [out.html]
 
-Loads the default scenario (diagrams/default.yaml), changes where the box
+Loads the default scenario (diagrams/default.yaml), sets where the box
 starts, runs one episode (two iiwa arms push the box to its goal, guided by
 the uncalibrated stereo head) and prints the scored result. With a file
 name it also writes a Meshcat recording to open in a browser.
+
+The start below is the default one, which parks (3.8 mm, 1.1 deg). Other
+starts often do not: (0.54, 0.03, 96) ends 6.7 mm and 9.8 deg off; the
+README's campaign section says why.
 """
 
 import dataclasses
@@ -20,8 +24,8 @@ from push_servo.simulate import write_recording
 
 def main() -> None:
     scenario = load_scenario()
-    # Start 0.2 m behind the goal, turned by 6 degrees: (x, y, yaw_deg).
-    scenario.box = dataclasses.replace(scenario.box, start=[0.54, 0.03, 96.0])
+    # 0.22 m behind the goal, turned by 3 degrees: (x, y, yaw_deg).
+    scenario.box = dataclasses.replace(scenario.box, start=[0.52, 0.02, 93.0])
     meshcat = Meshcat() if len(sys.argv) > 1 else None
     episode = run_park_episode(scenario=scenario, meshcat=meshcat)
     report = episode.report

@@ -97,7 +97,9 @@ def failure_reason(report: dict) -> str | None:
     if report["success"]:
         return None
     contacts = report["contacts"]
-    if report["final_phase"] == "WAIT":
+    if report["final_phase"] == "WAIT" or report.get("plan_status") == (
+        "not seen"
+    ):
         return "features lost: the box or a marker never seen in both images"
     if not report.get("planned", True):
         return "unpushable: no feasible push direction (planner refused)"

@@ -143,6 +143,11 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
         "time_to_converge_s": sim_time if phase == Phase.DONE else None,
         "phase_times_s": phase_times,
         "planned": bool(plan[0] == 1.0),
+        # "planned", "refused" (no feasible push) or "not seen" (the box or
+        # a marker never in both images).
+        "plan_status": {1.0: "planned", -1.0: "refused"}.get(
+            float(plan[0]), "not seen"
+        ),
         "push_direction_obj": [float(plan[1]), float(plan[2])],
         "pushing_points_obj_m": [float(v) for v in plan[3:7]],
         "plan_prediction": {

@@ -8,7 +8,8 @@ marker positions and the nominal stereo model.
 
 Phases (``Phase``):
 
-- ``WAIT``: until the box (in both images) and both markers are seen.
+- ``WAIT``: until the box (in both images) and both markers are seen;
+  ``FAILED`` if that has not happened after ``wait_timeout``.
 - Plan (at the first complete frame): the push direction of least
   Lyapunov cost among the pushable directions (P1 sec. 4, eq. 55-59,
   ``choose_push_direction``) whose pushed face looks towards the arms
@@ -338,6 +339,8 @@ class PushSupervisor(LeafSystem):
         are mapped the same way, so that they stay where they were on the
         table; ``k`` is the change of the measured transfer's scale.
         """
+        if g[_G["plane_scale"]] <= 0.0:
+            return  # No plan (nor plane) yet.
         zoom = self._zoom(context)
         k = zoom / g[_G["plane_scale"]]
         if abs(k - 1.0) <= 1e-4:
@@ -456,7 +459,9 @@ class PushSupervisor(LeafSystem):
         clock = g[_G["clock"]]
         if phase != Phase.WAIT:
             self._follow_zoom(context, g, arm_state)
-        if ok:
+        if phase == Phase.WAIT and not ok and t > self._config.wait_timeout:
+            phase = Phase.FAILED  # Never saw the box and both markers.
+        elif ok:
             if phase == Phase.WAIT:
                 phase = self._plan(context, g, arm_state)
             elif phase in (Phase.ABOVE, Phase.DOWN, Phase.CONTACT):

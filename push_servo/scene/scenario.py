@@ -254,6 +254,9 @@ class ParkConfig:
     # Give up (retreat, FAILED) when neither rho nor phi improves for this
     # long (s): the forward-only law has no room left.
     stall_time: float = 8.0
+    # Give up (FAILED) if the box and both markers are not all seen by then
+    # (s of simulated time).
+    wait_timeout: float = 5.0
     max_time: float = 45.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from push_servo.park.campaign import campaign_scenario
-from push_servo.pushing.control_law import PolarGains
+from push_servo.park.supervisor import polar_gains
 from push_servo.pushing.kinematic import (
     CameraConfig,
     KinematicConfig,
@@ -37,7 +37,7 @@ VARIANTS = {
 def parks(*, scenario, **variant) -> bool:
     park, head, box = scenario.park, scenario.stereo_head, scenario.box
     config = KinematicConfig(
-        gains=PolarGains(park.k_rho, park.k_alpha, park.k_phi),
+        gains=polar_gains(park),
         camera=CameraConfig(
             position_m=list(head.position),
             look_at_m=list(head.look_at),

@@ -391,7 +391,7 @@ class ArmRegressor:
             self._ad_plant.get_body(body.index()).SetSpatialInertiaInBodyFrame(
                 self._ad_context, M_BBo_B
             )
-        self._zero_forces = MultibodyForces_[AutoDiffXd](self._ad_plant)
+        self._forces = MultibodyForces_[AutoDiffXd](self._ad_plant)
         self._nv = self._ad_plant.num_velocities()
 
     @property
@@ -446,19 +446,22 @@ class ArmRegressor:
         plant.SetVelocities(
             context, self._instance, _to_autodiff(0.5 * (v + v_r))
         )
+        # One pass gives M vdot_r + c((v + v_r) / 2) - tau_g: gravity (and
+        # any other force element, whose parameter-free part drops out of
+        # the gradient) enters as an applied force of inverse dynamics.
+        forces = self._forces
+        forces.SetZero()
+        plant.CalcForceElementsContribution(context, forces)
         tau_id = plant.CalcInverseDynamics(
-            context, _to_autodiff(self._full_v(vdot_r)), self._zero_forces
+            context, _to_autodiff(self._full_v(vdot_r)), forces
         )
-        tau_g = plant.CalcGravityGeneralizedForces(context)
         plant.SetVelocities(
             context, self._instance, _to_autodiff(0.5 * (v - v_r))
         )
         c_minus = plant.CalcBiasTerm(context)
         Y = np.empty((self._n, self.num_parameters))
-        Y[:, : self._num_rigid] = (
-            self._gradient(tau_id)
-            - self._gradient(c_minus)
-            - self._gradient(tau_g)
+        Y[:, : self._num_rigid] = self._gradient(tau_id) - self._gradient(
+            c_minus
         )
         Y[:, self._num_rigid : self._num_rigid + self._n] = np.diag(v_r)
         Y[:, self._num_rigid + self._n :] = np.diag(vdot_r)

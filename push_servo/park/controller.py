@@ -27,7 +27,11 @@ from push_servo.control.adaptive_controller import (
     AdaptiveVisualTorqueController,
 )
 from push_servo.control.tool_kinematics import ToolPointKinematics
-from push_servo.park.supervisor import PushSupervisor, SupervisorModels
+from push_servo.park.supervisor import (
+    PushSupervisor,
+    SupervisorModels,
+    polar_gains,
+)
 from push_servo.perception.box_detection import (
     BoxDetectionParams,
     detect_box_top,
@@ -36,7 +40,6 @@ from push_servo.perception.box_features import BoxFeatures
 from push_servo.perception.fiducials import TargetTransfer, detect_fiducials
 from push_servo.perception.tool_features import ToolFeatures
 from push_servo.perception.validity import AllValid
-from push_servo.pushing.control_law import PolarGains
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.pusher_allocation import PusherAllocation
 from push_servo.scene.box_model import patch_square_in_face
@@ -144,9 +147,7 @@ def BuildParkController(
     polar = builder.AddSystem(
         PolarController(
             target_corners=corners_T,
-            gains=PolarGains(
-                k_rho=config.k_rho, k_alpha=config.k_alpha, k_phi=config.k_phi
-            ),
+            gains=polar_gains(config),
             box_size=nominal.box_size,
             mu=config.mu,
             delta_gamma=np.deg2rad(config.delta_gamma_deg),

@@ -28,8 +28,19 @@ Phases (``Phase``):
 - ``PUSH``: each arm's desired marker point moves with its pusher's
   velocity from ``PusherAllocation`` (P1 eq. 5, 65-67), lifted from the left
   image to the top plane; its lead over the contact point (the pushing
-  point, which moves with the box) is kept between ``preload`` and
-  ``max_lead``, so the tool presses on the face and follows it.
+  point, which moves with the box) is at most ``max_lead``, so the tool
+  presses on the face and follows it. Two feedbacks keep the box to the
+  unicycle model that P1's law and the planner's rollout assume (two
+  pushers in sticking contact carry the box as a rigid extension of
+  themselves, so the arms' own errors move it off that model):
+  - slip (``k_slip``): the box's sideways motion along ``x_obj``, measured
+    between frames from the top-face homographies
+    (``pushing.lateral_slip``) and summed over the push, is taken back by
+    moving both pushers along the face;
+  - turn (``k_turn``): the commanded heading advances by the law's
+    curvature ``omega / v`` times the box's measured forward progress; a
+    lag of the box behind it advances each pusher by the lag times its
+    lever arm.
 - ``RETREAT``: once the image errors stay under ``rho_tol_px`` and
   ``phi_tol_deg`` for ``settle_time``, the markers back off and rise; also
   when the push has stalled (no progress in ``rho`` or ``phi`` for
@@ -53,7 +64,8 @@ import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from push_servo.park.top_plane import Plane, fit_top_plane, lift_pixel
-from push_servo.pushing.control_law import PolarGains
+from push_servo.pushing.control_law import PolarGains, reference_point
+from push_servo.pushing.lateral_slip import lateral_displacement
 from push_servo.pushing.polar_state import (
     apply_homography,
     object_frame_in_image,
@@ -83,6 +95,16 @@ class Phase(enum.IntEnum):
     FAILED = 7
 
 
+def polar_gains(config: ParkConfig) -> PolarGains:
+    """The P1 law's gains of a park configuration."""
+    return PolarGains(
+        k_rho=config.k_rho,
+        k_alpha=config.k_alpha,
+        k_phi=config.k_phi,
+        terminal_rho=config.terminal_rho_px,
+    )
+
+
 def min_jerk(s: float) -> tuple[float, float]:
     """Minimum-jerk profile and its derivative for s in [0, 1]."""
     s = min(max(s, 0.0), 1.0)
@@ -107,7 +129,8 @@ def arms_side_predicate(
 
 
 # Layout of the per-arm state: segment start, end (3 each), t0, duration;
-# push point (3); desired velocity (3); assigned pusher (0 left, 1 right).
+# push point (3); desired velocity (3); assigned pusher (0 left, 1 right);
+# the turning part of the lead applied at the last update (m).
 _ARM = dict(
     p0=slice(0, 3),
     p1=slice(3, 6),
@@ -116,15 +139,18 @@ _ARM = dict(
     pd=slice(8, 11),
     vd=slice(11, 14),
     pusher=14,
+    turn_lead=15,
 )
-_ARM_SIZE = 15
+_ARM_SIZE = 16
 # Global state: phase, phase clock, clock at the last update, plane n (3),
 # d, settle timer, plan (7), enabled, y3 (3), time of the last update,
 # the commanded image heading of the box (integral of omega), the plan's
 # prediction [converges, position error, yaw error (deg), time], the
 # box's image centre at the last update, the image scale (zoom) of the
 # target transfer when the top plane was fitted, the stall monitor [time
-# without progress, best rho (px), best |phi| (rad), stalled].
+# without progress, best rho (px), best |phi| (rad), stalled], the top
+# face's homography at the last push update (row-major), the sideways slip
+# summed over the push (m) and the zoom that homography was seen with.
 _G = dict(
     phase=0,
     clock=1,
@@ -140,8 +166,11 @@ _G = dict(
     G_last=slice(24, 26),
     plane_scale=26,
     stall=slice(27, 31),
+    H_last=slice(31, 40),
+    slip=40,
+    slip_zoom=41,
 )
-_G_SIZE = 31
+_G_SIZE = 42
 
 
 @dc.dataclass
@@ -212,9 +241,7 @@ class PushSupervisor(LeafSystem):
         self._models = models
         self._config = config
         self._period = period
-        self._gains = PolarGains(
-            k_rho=config.k_rho, k_alpha=config.k_alpha, k_phi=config.k_phi
-        )
+        self._gains = polar_gains(config)
         self._in = {}
         for side in ("left", "right"):
             self._in[f"box_corners_{side}"] = self.DeclareVectorInputPort(
@@ -614,8 +641,12 @@ class PushSupervisor(LeafSystem):
             else:
                 a[_ARM["pd"]] = a[_ARM["p1"]]
                 a[_ARM["vd"]] = 0.0
+                a[_ARM["turn_lead"]] = 0.0
                 g[_G["theta_ref"]] = self._heading(context)
                 g[_G["G_last"]] = self._eval(context, "object_frame")[0:2]
+                g[_G["H_last"]] = self._homography(context).ravel()
+                g[_G["slip"]] = 0.0
+                g[_G["slip_zoom"]] = self._zoom(context)
                 continue
             end, _ = self._target(
                 context, g, q_obj=self._arm_point(g, a, behind=behind)
@@ -661,6 +692,33 @@ class PushSupervisor(LeafSystem):
         error = float(np.clip(wrap_angle(angle=ref - heading), -lag, lag))
         g[_G["theta_ref"]] = heading + error
         return error
+
+    def _homography(self, context) -> np.ndarray:
+        """``H_IO`` of the current left-image corners (metric object)."""
+        corners = self._eval(context, "box_corners_left").reshape(4, 2)
+        return object_homography(corners=corners, size=self._models.box_size)
+
+    def _slip(self, context, g) -> float:
+        """Adds the box's sideways motion since the last update to the
+        push's summed slip and returns the sum (m, along ``x_obj``).
+
+        Frames across a zoom are skipped: the image moves, the box may not.
+        """
+        H_now = self._homography(context)
+        zoom = self._zoom(context)
+        if abs(zoom / g[_G["slip_zoom"]] - 1.0) <= 1e-4:
+            plan = g[_G["plan"]]
+            g[_G["slip"]] += lateral_displacement(
+                H_prev=g[_G["H_last"]].reshape(3, 3),
+                H_now=H_now,
+                y_obj=plan[1:3],
+                p_ref=reference_point(
+                    plan=plan, reference=self._config.reference
+                ),
+            )
+        g[_G["H_last"]] = H_now.ravel()
+        g[_G["slip_zoom"]] = zoom
+        return float(g[_G["slip"]])
 
     def _stalled(self, g, state) -> bool:
         """True once neither rho nor |phi| has improved (by 0.5 px or 0.2
@@ -714,6 +772,11 @@ class PushSupervisor(LeafSystem):
                     speed=config.approach_speed,
                 )
             return Phase.RETREAT
+        # Sideways slip is taken back by moving both pushers along the face
+        # (x_obj), so the box keeps to the unicycle model the law assumes.
+        plan = g[_G["plan"]]
+        x_obj = np.array([plan[2], -plan[1]])
+        slip_speed = -config.k_slip * self._slip(context, g)
         pushes = {}
         for arm in self._arms:
             a = arm_state[arm]
@@ -748,6 +811,15 @@ class PushSupervisor(LeafSystem):
             ) / (2 * h)
             if not np.all(np.isfinite(v3)):
                 v3 = np.zeros(3)
+            if slip_speed != 0.0:
+                across, _ = self._target(
+                    context,
+                    g,
+                    q_obj=self._arm_point(g, a, behind=config.fingertip_radius)
+                    + 0.01 * x_obj,
+                )
+                x3_obj = (across - contact) / np.linalg.norm(across - contact)
+                v3 = v3 + slip_speed * x3_obj
             p_d = a[_ARM["pd"]] + v3 * self._period
             pushes[arm] = (contact, y3, x3, v3, p_d - contact)
         # The two leads share a common part, so that the pushers press
@@ -756,19 +828,25 @@ class PushSupervisor(LeafSystem):
         # omega commands: a heading lag e is made up by advancing each
         # pusher by e times its lever arm r_x (P1 eq. 5: the pusher's speed
         # along y is v + r_x omega).
-        leads = {arm: off @ y3 for arm, (_, y3, _, _, off) in pushes.items()}
+        # The common part leaves out the turning part applied last time:
+        # else the cap on the leading pusher (and no floor on the other)
+        # would drain the common lead step by step, and both pushers would
+        # back away from a box that lags its commanded heading.
+        leads = {
+            arm: off @ y3 - arm_state[arm][_ARM["turn_lead"]]
+            for arm, (_, y3, _, _, off) in pushes.items()
+        }
         common = np.mean(list(leads.values()))
         turn = self._turn_error(context, g) * config.k_turn
-        plan = g[_G["plan"]]
-        x_obj = np.array([plan[2], -plan[1]])
         for arm, (contact, y3, x3, v3, offset) in pushes.items():
             a = arm_state[arm]
             pusher = int(a[_ARM["pusher"]])
             r_x = plan[3 + 2 * pusher : 5 + 2 * pusher] @ x_obj
             lead = common if config.equal_leads else leads[arm]
-            lead += turn * r_x
             # No floor on the lead: a box that slides ahead is not chased.
-            lead = min(lead, config.max_lead)
+            applied = min(lead + turn * r_x, config.max_lead)
+            a[_ARM["turn_lead"]] = applied - min(lead, config.max_lead)
+            lead = applied
             side = np.clip(
                 offset @ x3, -config.max_side_lead, config.max_side_lead
             )

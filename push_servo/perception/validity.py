@@ -23,7 +23,14 @@ class AllValid(LeafSystem):
             self.DeclareVectorInputPort(f"valid_{i}", 1)
             for i in range(num_inputs)
         ]
-        self.DeclareVectorOutputPort("valid", 1, self._calc)
+        # Only the inputs: without this the flag (and everything fed from
+        # it) would be recomputed at every step of the diagram.
+        self.DeclareVectorOutputPort(
+            "valid",
+            1,
+            self._calc,
+            prerequisites_of_calc={self.all_input_ports_ticket()},
+        )
 
     def _calc(self, context, output):
         ok = all(port.Eval(context)[0] > 0.5 for port in self._inputs)

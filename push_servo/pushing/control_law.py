@@ -34,6 +34,10 @@ class PolarGains:
     k_rho: float = 0.2
     k_alpha: float = 0.7
     k_phi: float = 0.4
+    terminal_rho: float = 0.0
+    """Range (units of rho) below which omega turns the object straight to
+    the goal's heading, ``omega = -k_alpha phi`` (blended in from twice
+    this range); 0 keeps P1's law throughout. See ``polar_control``."""
 
 
 @dataclasses.dataclass
@@ -89,10 +93,24 @@ def forward_motion_conditions(*, x_bar) -> ForwardMotionCheck:
 
 
 def polar_control(*, x_bar, gains: PolarGains):
-    """P1 eq. (24)-(25), raw: returns ``(v, omega)`` (v may be < 0)."""
+    """P1 eq. (24)-(25), raw: returns ``(v, omega)`` (v may be < 0).
+
+    Our terminal mode (``gains.terminal_rho`` > 0, not in P1): close to the
+    goal, alpha is the direction to a point a few pixels away, and P1's
+    law turns the object by degrees to take out a millimetre of lateral
+    offset; every degree of heading then costs travel that is no longer
+    there (``|omega| <= v / r``). Below ``terminal_rho`` the law turns the
+    object to the goal heading instead and leaves the lateral offset
+    (``rho sin(alpha)``, small by then).
+    """
     rho, alpha, phi = (float(c) for c in x_bar)
     v = gains.k_rho * rho * math.cos(alpha)
     omega = gains.k_phi * phi - gains.k_alpha * alpha
+    if gains.terminal_rho > 0.0:
+        # 1 at rho <= terminal_rho, 0 from twice that, smooth in between.
+        s = min(max(2.0 - rho / gains.terminal_rho, 0.0), 1.0)
+        w = s * s * (3.0 - 2.0 * s)
+        omega = (1.0 - w) * omega - w * gains.k_alpha * phi
     return v, omega
 
 

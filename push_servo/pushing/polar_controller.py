@@ -182,14 +182,18 @@ class PolarController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=update_period, offset_sec=0.0, update=self._latch
         )
-        self.DeclareVectorOutputPort("polar_state", 3, self._calc_polar_state)
-        self.DeclareVectorOutputPort(
-            "object_velocity", 2, self._calc_object_velocity
-        )
-        self.DeclareVectorOutputPort(
-            "pushing_points", 4, self._calc_pushing_points
-        )
-        self.DeclareVectorOutputPort("object_frame", 6, self._calc_frame)
+        # The outputs change only with the features and the latched plan,
+        # so they are computed once per camera frame, not at every step.
+        inputs_and_plan = {self.all_input_ports_ticket(), self.xd_ticket()}
+        for name, size, calc in (
+            ("polar_state", 3, self._calc_polar_state),
+            ("object_velocity", 2, self._calc_object_velocity),
+            ("pushing_points", 4, self._calc_pushing_points),
+            ("object_frame", 6, self._calc_frame),
+        ):
+            self.DeclareVectorOutputPort(
+                name, size, calc, prerequisites_of_calc=inputs_and_plan
+            )
 
     # The plan -----------------------------------------------------------
 

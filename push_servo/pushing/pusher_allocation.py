@@ -92,11 +92,18 @@ class PusherAllocation(LeafSystem):
         if self._box_size is not None:
             for name, size in (("box_corners", 8), ("plan", 7)):
                 self._ports[name] = self.DeclareVectorInputPort(name, size)
+        inputs = {self.all_input_ports_ticket()}
         self.DeclareVectorOutputPort(
-            "tool_velocity_left", 2, lambda c, o: self._calc(c, o, 0)
+            "tool_velocity_left",
+            2,
+            lambda c, o: self._calc(c, o, 0),
+            prerequisites_of_calc=inputs,
         )
         self.DeclareVectorOutputPort(
-            "tool_velocity_right", 2, lambda c, o: self._calc(c, o, 1)
+            "tool_velocity_right",
+            2,
+            lambda c, o: self._calc(c, o, 1),
+            prerequisites_of_calc=inputs,
         )
 
     def _calc(self, context, output, side):

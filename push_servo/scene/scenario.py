@@ -43,17 +43,20 @@ class ArmConfig:
 
 
 def _default_arms() -> list[ArmConfig]:
+    # Home: tool vertical, fingertip at (0.42, +-0.32, 0.25) m, so that the
+    # markers stay at least ~40 px inside both images for every head the
+    # campaign draws (moved up to 0.1 m, turned 5 deg, focal x0.8-1.2).
     return [
         ArmConfig(
             name="iiwa_left",
             base_xy_yaw=[-0.15, 0.35, 0.0],
-            q0=[0.0865, 0.1629, 0.0777, -1.6574, -0.0129, 1.322, 0.0],
+            q0=[-0.0445, 0.4449, -0.0076, -1.4133, -0.0003, 1.2663, 0.0],
             tool="package://push_servo/tools/pusher_tool_left.sdf",
         ),
         ArmConfig(
             name="iiwa_right",
             base_xy_yaw=[-0.15, -0.35, 0.0],
-            q0=[-0.0865, 0.1629, -0.0777, -1.6574, 0.0129, 1.322, 0.0],
+            q0=[0.0445, 0.4449, 0.0076, -1.4133, 0.0003, 1.2663, 0.0],
             tool="package://push_servo/tools/pusher_tool_right.sdf",
         ),
     ]
@@ -207,6 +210,9 @@ class ParkConfig:
     k_rho: float = 0.25
     k_alpha: float = 1.4
     k_phi: float = 0.6
+    # Below this image range (px) the law turns the box to the goal heading
+    # (PolarGains.terminal_rho); 0 is P1's law throughout.
+    terminal_rho_px: float = 10.0
     # P1 eq. (65) contact tracking. Off by default: with frictional contacts
     # that do not slip, the term drags the box sideways instead of sliding
     # the tool along the face (measured: ~15 deg of sideways drift).
@@ -235,11 +241,15 @@ class ParkConfig:
     # curvature omega / v times the box's measured forward progress; a lag
     # e (rad) of the box behind it advances each pusher by k_turn e r_x (its
     # lever arm), the lag counted at most max_turn_lag_deg.
-    k_turn: float = 0.0
+    k_turn: float = 1.0
     max_turn_lag_deg: float = 6.0
+    # Slip feedback (1/s): the box's sideways motion (along x_obj, measured
+    # from the images, summed over the push) is taken back at k_slip times
+    # its sum by both pushers (pushing.lateral_slip).
+    k_slip: float = 1.0
     # The eq. (44) distance of |omega| <= v / r: "norm" (P1's ||r||) or
     # "lateral" (the pushers' lever arm about the motion direction).
-    omega_lever: str = "norm"
+    omega_lever: str = "lateral"
     # The point of P1's unicycle model: "centre" (G, P1) or "pushers" (the
     # midpoint of the two pushing points, which two pushers drive like a
     # differential drive; see control_law.reference_point).

@@ -23,6 +23,30 @@ def test_raw_law_is_eq_24_25():
     assert w == pytest.approx(0.5 * -0.4 - 1.1 * 0.2)
 
 
+def test_terminal_mode_turns_to_the_goal_heading():
+    """Below terminal_rho omega = -k_alpha phi, from twice it P1's law,
+    and in between a blend that stays between the two."""
+    g = PolarGains(0.3, 1.1, 0.5, terminal_rho=10.0)
+    p1 = PolarGains(0.3, 1.1, 0.5)
+    alpha, phi = 0.2, -0.1
+    for rho in (0.5, 5.0, 10.0):
+        v, w = polar_control(x_bar=[rho, alpha, phi], gains=g)
+        assert w == pytest.approx(-1.1 * phi)
+        assert v == pytest.approx(0.3 * rho * math.cos(alpha))
+    for rho in (20.0, 50.0):
+        assert polar_control(x_bar=[rho, alpha, phi], gains=g) == (
+            pytest.approx(polar_control(x_bar=[rho, alpha, phi], gains=p1))
+        )
+    previous = None
+    for rho in np.linspace(10.0, 20.0, 21):
+        w = polar_control(x_bar=[rho, alpha, phi], gains=g)[1]
+        w_p1 = polar_control(x_bar=[rho, alpha, phi], gains=p1)[1]
+        assert min(w_p1, -1.1 * phi) - 1e-12 <= w <= max(w_p1, -1.1 * phi)
+        if previous is not None:  # monotone from one law to the other
+            assert w <= previous + 1e-12
+        previous = w
+
+
 def test_v_never_negative_and_omega_bounded():
     rng = np.random.default_rng(0)
     g = PolarGains(0.2, 1.4, 0.6)

@@ -121,6 +121,10 @@ class AdaptiveGains:
     visual_jump_px: float = 10.0
     """A frame whose prediction error exceeds this [px] is a discontinuity
     (the head moved): it resets the estimate, not the velocity bias."""
+    max_task_speed: float = 0.5
+    """Largest tool speed asked of the joint reference [m/s]: J_img^-1 of
+    the 3-D visual space grows without bound near the virtual cameras'
+    singular plane (P2 Remark 1), and an arm must not fly off there."""
     singular_value_threshold: float = 0.05
     """Smallest singular value of J [m/rad] below which J^# is damped."""
     max_damping: float = 0.05
@@ -652,7 +656,9 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 R_WF=R_WF,
                 q=q,
                 q_nominal=s[L["q_nominal"]],
-                v_task=np.linalg.solve(J_img, Xdot_sr),
+                v_task=_limited(
+                    np.linalg.solve(J_img, Xdot_sr), g.max_task_speed
+                ),
                 gains=g,
                 z_des_W=self._z_des_W,
             )
@@ -688,6 +694,14 @@ class AdaptiveVisualTorqueController(LeafSystem):
         discrete_state.get_mutable_vector(self._tau_index).SetFromVector(
             tau_v[self._u_to_v]
         )
+
+
+def _limited(v: np.ndarray, limit: float) -> np.ndarray:
+    """``v`` scaled down to norm ``limit`` if longer (direction kept)."""
+    norm = float(np.linalg.norm(v))
+    if norm > limit:
+        return v * (limit / norm)
+    return v
 
 
 def _diagonal(*, value, size: int, name: str) -> np.ndarray:

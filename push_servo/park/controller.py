@@ -226,6 +226,12 @@ def BuildParkController(
                 transfer.GetOutputPort("H_CT"),
                 system.GetInputPort("target_transfer"),
             )
+    # The pose the current push aims at (the goal, or the intermediate pose
+    # of a plan of two pushes).
+    builder.Connect(
+        supervisor.GetOutputPort("target_corners"),
+        polar.GetInputPort("target_corners"),
+    )
     for name in (
         "polar_state",
         "object_velocity",
@@ -340,6 +346,7 @@ def BuildParkController(
         builder.ExportOutput(polar.GetOutputPort(name), name)
     builder.ExportOutput(supervisor.GetOutputPort("plan"), "plan")
     builder.ExportOutput(supervisor.GetOutputPort("prediction"), "prediction")
+    builder.ExportOutput(supervisor.GetOutputPort("pushes"), "pushes")
     builder.ExportOutput(box["left"].GetOutputPort("corners"), "box_corners")
     diagram = builder.Build()
     diagram.set_name("park_controller")

@@ -156,6 +156,8 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
             "yaw_error_deg": float(prediction[2]),
             "time_s": float(prediction[3]),
         },
+        # Pushes planned: 2 when the box went to an intermediate pose first.
+        "pushes": int(out("pushes")[0]),
         "features_lost_s": _lost_time(built, context),
         "contacts": contacts,
         "final_phase": phase.name,

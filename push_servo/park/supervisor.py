@@ -48,6 +48,14 @@ Phases (``Phase``):
 - ``DONE``, or ``FAILED`` after a stalled push or when no push is
   feasible.
 
+Two pushes (``max_pushes`` 2): when the rollout says that no single push
+parks the box, the planner looks for an intermediate pose from which a
+second push does (``pushing.push_plan``). The first push then aims at that
+pose (the ``target_corners`` output, which ``PolarController`` follows) and
+counts as done within ``intermediate_rho_tol_px`` and
+``intermediate_phi_tol_deg`` (or when it stalls); the arms retreat and the
+supervisor plans again from the new image, towards the goal.
+
 When a feature is lost (box or a marker in either image) both arms hold
 still (``enable`` = 0) and the phase clock stops; it resumes when the
 features return (P2 sec. V).
@@ -73,6 +81,7 @@ from push_servo.pushing.polar_state import (
     wrap_angle,
 )
 from push_servo.pushing.push_direction import choose_push_direction
+from push_servo.pushing.push_plan import plan_two_pushes
 from push_servo.pushing.push_prediction import choose_predicted_direction
 from push_servo.pushing.pushing_points import object_to_image
 from push_servo.scene.scenario import ParkConfig
@@ -103,6 +112,42 @@ def polar_gains(config: ParkConfig) -> PolarGains:
         k_phi=config.k_phi,
         terminal_rho=config.terminal_rho_px,
     )
+
+
+def pusher_leads(*, leads, turn_leads, turn, r_x, max_lead, equal=True):
+    """The leads of the pushers' desired points over their contact points.
+
+    The leads share a common part, so that the pushers press equally hard
+    (one pusher pressing deeper than the other turns the box on its own),
+    plus a turning part: a heading lag ``turn`` (rad) of the box behind the
+    commanded heading is made up by advancing each pusher by ``turn`` times
+    its lever arm ``r_x`` (P1 eq. 5: a pusher's speed along ``y`` is
+    ``v + r_x omega``). No lead is above ``max_lead``, and there is no
+    floor: a box that slides ahead is not chased.
+
+    The common part is taken from the leads less the turning parts applied
+    last time (``turn_leads``). Else the cap on the leading pusher, with no
+    floor on the other, would drain the common part at every update, and
+    both pushers would back away from a box that lags its heading.
+
+    Args:
+        leads: each pusher's lead (m) after this update's motion, before
+            any correction.
+        turn_leads: the turning part applied to each at the last update.
+        turn: the heading lag times the turn gain (rad).
+        r_x: each pushing point's lever arm about the motion axis (m).
+        max_lead: the largest lead (m).
+        equal: use the common part for both (else each its own lead).
+
+    Returns:
+        ``(applied leads, turning parts applied)``, one entry per pusher.
+    """
+    base = np.asarray(leads, float) - np.asarray(turn_leads, float)
+    if equal:
+        base = np.full(base.shape, base.mean())
+    capped = np.minimum(base, max_lead)
+    applied = np.minimum(base + turn * np.asarray(r_x, float), max_lead)
+    return applied, applied - capped
 
 
 def min_jerk(s: float) -> tuple[float, float]:
@@ -150,7 +195,9 @@ _ARM_SIZE = 16
 # target transfer when the top plane was fitted, the stall monitor [time
 # without progress, best rho (px), best |phi| (rad), stalled], the top
 # face's homography at the last push update (row-major), the sideways slip
-# summed over the push (m) and the zoom that homography was seen with.
+# summed over the push (m) and the zoom that homography was seen with, the
+# corners of the current push's intermediate pose in the image (a plan of
+# two pushes), 1 while pushing towards it, the number of pushes planned.
 _G = dict(
     phase=0,
     clock=1,
@@ -169,8 +216,11 @@ _G = dict(
     H_last=slice(31, 40),
     slip=40,
     slip_zoom=41,
+    stage_target=slice(42, 50),
+    staged=50,
+    pushes=51,
 )
-_G_SIZE = 42
+_G_SIZE = 52
 
 
 @dc.dataclass
@@ -207,6 +257,8 @@ class PushSupervisor(LeafSystem):
         output_ports:
         - plan
         - prediction
+        - target_corners
+        - pushes
         - tool_left
         - tool_right
         - X_sd_{arm}
@@ -287,6 +339,27 @@ class PushSupervisor(LeafSystem):
             "prediction",
             4,
             self._calc_prediction,
+            prerequisites_of_calc=state,
+        )
+        self.DeclareVectorOutputPort(
+            "target_corners",
+            8,
+            self._calc_target_corners,
+            prerequisites_of_calc={
+                self.xd_ticket(),
+                self.input_port_ticket(self._in["target_transfer"].get_index()),
+            },
+        )
+        self.DeclareVectorOutputPort(
+            "pushes",
+            1,
+            lambda context, output: output.SetFromVector(
+                [
+                    context.get_discrete_state(self._global).get_value()[
+                        _G["pushes"]
+                    ]
+                ]
+            ),
             prerequisites_of_calc=state,
         )
         markers = {
@@ -451,6 +524,16 @@ class PushSupervisor(LeafSystem):
         g = context.get_discrete_state(self._global).get_value()
         output.SetFromVector(g[_G["plan"]])
 
+    def _stage_target(self, context, g):
+        """The corners the current push aims at, in the current image."""
+        if g[_G["staged"]] > 0.5:
+            return np.asarray(g[_G["stage_target"]]).reshape(4, 2)
+        return self._target_corners(context)
+
+    def _calc_target_corners(self, context, output):
+        g = context.get_discrete_state(self._global).get_value()
+        output.SetFromVector(self._stage_target(context, g).ravel())
+
     def _calc_prediction(self, context, output):
         g = context.get_discrete_state(self._global).get_value()
         output.SetFromVector(g[_G["prediction"]])
@@ -486,7 +569,13 @@ class PushSupervisor(LeafSystem):
         clock = g[_G["clock"]]
         if phase != Phase.WAIT:
             self._follow_zoom(context, g, arm_state)
-        if phase == Phase.WAIT and not ok and t > self._config.wait_timeout:
+        first = g[_G["pushes"]] == 0
+        if (
+            phase == Phase.WAIT
+            and first
+            and not ok
+            and t > self._config.wait_timeout
+        ):
             phase = Phase.FAILED  # Never saw the box and both markers.
         elif ok:
             if phase == Phase.WAIT:
@@ -505,7 +594,15 @@ class PushSupervisor(LeafSystem):
                     for a in arm_state.values()
                 ):
                     stalled = g[_G["stall"]][3] > 0.5
-                    phase = Phase.FAILED if stalled else Phase.DONE
+                    if g[_G["staged"]] > 0.5:
+                        # At the intermediate pose (or as near as it got):
+                        # plan the push to the goal from the new image.
+                        g[_G["staged"]] = 0.0
+                        g[_G["stall"]] = 0.0
+                        g[_G["settle"]] = 0.0
+                        phase = Phase.WAIT
+                    else:
+                        phase = Phase.FAILED if stalled else Phase.DONE
         g[_G["phase"]] = float(phase)
         discrete_state.get_mutable_vector(self._global).SetFromVector(g)
         for arm in self._arms:
@@ -586,15 +683,44 @@ class PushSupervisor(LeafSystem):
                 lever=config.omega_lever,
                 reference=config.reference,
             )
-            if predicted is not None:
+            two = None
+            if (
+                predicted is not None
+                and not predicted.prediction.converges
+                and g[_G["pushes"]] + 1 < config.max_pushes
+            ):
+                two = plan_two_pushes(
+                    corners=corners,
+                    target_corners=target,
+                    size=models.box_size,
+                    mu=config.mu,
+                    delta_gamma=math.radians(config.delta_gamma_deg),
+                    max_lever=config.max_pusher_lever or None,
+                    gains=self._gains,
+                    reachable=lambda H: arms_side_predicate(
+                        H_IO=H, p_arms=p_arms, cone_deg=config.arm_side_cone_deg
+                    ),
+                    lever=config.omega_lever,
+                    reference=config.reference,
+                )
+            if two is not None:
+                # Push to the intermediate pose first; the prediction kept
+                # is the second push's (the one that parks the box).
+                y_obj, p_obj = two.first.y_obj, two.first.pushing_obj
+                pred = two.second.prediction
+                g[_G["stage_target"]] = two.intermediate_corners.ravel()
+                g[_G["staged"]] = 1.0
+            elif predicted is not None:
                 y_obj, p_obj = predicted.y_obj, predicted.pushing_obj
                 pred = predicted.prediction
+            if predicted is not None:
                 g[_G["prediction"]] = [
                     float(pred.converges),
                     pred.position_error,
                     pred.yaw_error_deg,
                     pred.time,
                 ]
+        g[_G["pushes"]] += 1
         g[_G["plan"]] = np.concatenate([[1.0], y_obj, p_obj.ravel()])
         self._fit_plane(context, g)
         # Give each pushing point to the nearer arm (in the image).
@@ -745,10 +871,14 @@ class PushSupervisor(LeafSystem):
         config, rig = self._config, self._models.rig
         plane = self._plane(g)
         state = self._eval(context, "polar_state")
+        rho_tol, phi_tol = config.rho_tol_px, config.phi_tol_deg
+        if g[_G["staged"]] > 0.5:
+            rho_tol = config.intermediate_rho_tol_px
+            phi_tol = config.intermediate_phi_tol_deg
         done = (
             np.all(np.isfinite(state))
-            and state[0] < config.rho_tol_px
-            and abs(math.degrees(state[2])) < config.phi_tol_deg
+            and state[0] < rho_tol
+            and abs(math.degrees(state[2])) < phi_tol
         )
         g[_G["settle"]] = g[_G["settle"]] + self._period if done else 0.0
         stalled = self._stalled(g, state)
@@ -822,31 +952,24 @@ class PushSupervisor(LeafSystem):
                 v3 = v3 + slip_speed * x3_obj
             p_d = a[_ARM["pd"]] + v3 * self._period
             pushes[arm] = (contact, y3, x3, v3, p_d - contact)
-        # The two leads share a common part, so that the pushers press
-        # equally hard (one pusher pressing deeper than the other turns the
-        # box on its own), plus a differential part that turns the box as
-        # omega commands: a heading lag e is made up by advancing each
-        # pusher by e times its lever arm r_x (P1 eq. 5: the pusher's speed
-        # along y is v + r_x omega).
-        # The common part leaves out the turning part applied last time:
-        # else the cap on the leading pusher (and no floor on the other)
-        # would drain the common lead step by step, and both pushers would
-        # back away from a box that lags its commanded heading.
-        leads = {
-            arm: off @ y3 - arm_state[arm][_ARM["turn_lead"]]
-            for arm, (_, y3, _, _, off) in pushes.items()
-        }
-        common = np.mean(list(leads.values()))
         turn = self._turn_error(context, g) * config.k_turn
-        for arm, (contact, y3, x3, v3, offset) in pushes.items():
+        arms = list(pushes)
+        r_x = []
+        for arm in arms:
+            pusher = int(arm_state[arm][_ARM["pusher"]])
+            r_x.append(plan[3 + 2 * pusher : 5 + 2 * pusher] @ x_obj)
+        leads, turn_leads = pusher_leads(
+            leads=[pushes[arm][4] @ pushes[arm][1] for arm in arms],
+            turn_leads=[arm_state[arm][_ARM["turn_lead"]] for arm in arms],
+            turn=turn,
+            r_x=r_x,
+            max_lead=config.max_lead,
+            equal=config.equal_leads,
+        )
+        for arm, lead, turn_lead in zip(arms, leads, turn_leads, strict=True):
+            contact, y3, x3, v3, offset = pushes[arm]
             a = arm_state[arm]
-            pusher = int(a[_ARM["pusher"]])
-            r_x = plan[3 + 2 * pusher : 5 + 2 * pusher] @ x_obj
-            lead = common if config.equal_leads else leads[arm]
-            # No floor on the lead: a box that slides ahead is not chased.
-            applied = min(lead + turn * r_x, config.max_lead)
-            a[_ARM["turn_lead"]] = applied - min(lead, config.max_lead)
-            lead = applied
+            a[_ARM["turn_lead"]] = turn_lead
             side = np.clip(
                 offset @ x3, -config.max_side_lead, config.max_side_lead
             )

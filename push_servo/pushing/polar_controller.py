@@ -45,6 +45,7 @@ class PolarController(LeafSystem):
         - box_valid
         - plan (optional)
         - target_transfer (optional)
+        - target_corners (optional)
         output_ports:
         - polar_state
         - object_velocity
@@ -65,6 +66,10 @@ class PolarController(LeafSystem):
     - ``target_transfer`` (optional): 9-vector ``H_CT``, row-major, mapping
       target-image pixels into the current image (a zoom; see
       ``perception.fiducials``); the target is used as mapped.
+    - ``target_corners`` (optional): 8-vector, the corners of the pose to
+      push towards, in the current image (``PushSupervisor``'s current
+      stage: an intermediate pose, or the goal); when connected it replaces
+      the target image and ``target_transfer``.
     - ``polar_state``: ``[rho_bar (px), alpha_bar, phi_bar (rad)]``; NaN
       while no plan exists or the corners are invalid.
     - ``object_velocity``: ``[v (px/s), omega (rad/s)]``; zero while no
@@ -178,6 +183,8 @@ class PolarController(LeafSystem):
         # the current image (perception.fiducials.TargetTransfer), for a
         # camera whose zoom changes.
         self._transfer_port = self.DeclareVectorInputPort("target_transfer", 9)
+        # Optional: the corners to push towards, in the current image.
+        self._stage_port = self.DeclareVectorInputPort("target_corners", 8)
         self._plan_index = self.DeclareDiscreteState(plan)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=update_period, offset_sec=0.0, update=self._latch
@@ -241,7 +248,13 @@ class PolarController(LeafSystem):
 
     def _target_homography(self, context):
         """Object -> image homography of the target, in the current image
-        when ``target_transfer`` is connected."""
+        when ``target_transfer`` is connected; the homography of
+        ``target_corners`` when that is connected."""
+        if self._stage_port.HasValue(context):
+            corners = np.asarray(self._stage_port.Eval(context), float)
+            return object_homography(
+                corners=corners.reshape(4, 2), size=self._size
+            )
         if not self._transfer_port.HasValue(context):
             return self._H_T
         H_CT = np.asarray(self._transfer_port.Eval(context), float)

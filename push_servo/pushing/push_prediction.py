@@ -51,6 +51,11 @@ class PushPrediction:
     yaw_error_deg: float
     time: float
     """Predicted duration of the push (s)."""
+    final_pose: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros(3)
+    )
+    """Predicted ``(x, y, yaw)`` at the end, in the frame of the box at the
+    start (m, rad)."""
 
 
 def goal_in_current_frame(*, corners, target_corners, size):
@@ -61,6 +66,16 @@ def goal_in_current_frame(*, corners, target_corners, size):
     G, ahead = apply_homography(H=M, p=np.array([[0.0, 0.0], [0.01, 0.0]]))
     yaw = math.atan2(ahead[1] - G[1], ahead[0] - G[0])
     return np.array([G[0], G[1], yaw])
+
+
+def corners_at(*, H_IO, size, pose):
+    """Image corners of the box at ``pose`` = ``(x, y, yaw)`` (m, rad), a
+    pose in the object frame of ``H_IO`` (``object_homography``)."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    R = np.array([[c, -s], [s, c]])
+    return apply_homography(
+        H=H_IO, p=canonical_corners(size=size) @ R.T + np.asarray(pose[:2])
+    )
 
 
 def predict_push(
@@ -101,11 +116,7 @@ def predict_push(
     )
 
     def observe(pose):
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        R = np.array([[c, -s], [s, c]])
-        return apply_homography(
-            H=H_0, p=canonical_corners(size=size) @ R.T + pose[:2]
-        )
+        return corners_at(H_IO=H_0, size=size, pose=pose)
 
     config = KinematicConfig(
         gains=gains,
@@ -138,6 +149,7 @@ def predict_push(
         position_error=position,
         yaw_error_deg=yaw,
         time=float(rows[-1]["t"]),
+        final_pose=np.asarray(pose, float).copy(),
     )
 
 

@@ -268,6 +268,15 @@ class ParkConfig:
     # (s of simulated time).
     wait_timeout: float = 5.0
     max_time: float = 45.0
+    # Pushes per episode. With 2, a start that one push cannot park (by the
+    # planner's rollout) is taken to an intermediate pose first
+    # (pushing.push_plan), where the push counts as done within the
+    # intermediate tolerances; the arms then retreat and push again. Off by
+    # default: the plans park the box in the kinematic loop, but the arms'
+    # approach to the other faces is not yet safe (see README, campaign).
+    max_pushes: int = 1
+    intermediate_rho_tol_px: float = 8.0
+    intermediate_phi_tol_deg: float = 4.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0
     occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)

@@ -42,7 +42,8 @@ Phases (``Phase``):
     lag of the box behind it advances each pusher by the lag times its
     lever arm.
 - ``RETREAT``: once the image errors stay under ``rho_tol_px`` and
-  ``phi_tol_deg`` for ``settle_time``, the markers back off and rise; also
+  ``phi_tol_deg`` for ``settle_time``, the markers back off ``retreat``
+  from the face at push height; also
   when the push has stalled (no progress in ``rho`` or ``phi`` for
   ``stall_time``).
 - ``DONE``, or ``FAILED`` after a stalled push or when no push is
@@ -892,7 +893,10 @@ class PushSupervisor(LeafSystem):
                     q_obj=self._arm_point(
                         g, a, behind=config.fingertip_radius + config.retreat
                     ),
-                    height=config.clearance,
+                    # Straight back at push height: rising while the
+                    # fingertip still touches the face dragged the box by
+                    # 1-1.6 cm (campaign seeds 14, 16, 20).
+                    height=0.0,
                 )
                 self._segment(
                     a,

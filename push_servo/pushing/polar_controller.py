@@ -32,10 +32,11 @@ class PolarController(LeafSystem):
 
     Implements P1 eq. (6) on image vectors (``polar_state``), eq. (24)-(25)
     with ``v >= 0`` and the angular-speed bound of eq. (43)-(44)
-    (``control_law``), the push direction of sec. 4 restricted to pushable
-    directions (``push_direction``, eq. 55-57 and 59) and the pushing points
-    of sec. 5 (``pushing_points``, eq. 58-61), latched in object-fixed
-    coordinates.
+    (``control_law``; with ``gains.terminal_rho`` > 0, our terminal mode
+    turns the box to the goal heading close to the goal), the push
+    direction of sec. 4 restricted to pushable directions
+    (``push_direction``, eq. 55-57 and 59) and the pushing points of sec. 5
+    (``pushing_points``, eq. 58-61), latched in object-fixed coordinates.
 
     .. pydrake_system::
 

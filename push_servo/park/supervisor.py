@@ -653,17 +653,25 @@ class PushSupervisor(LeafSystem):
             [self._eval(context, f"marker_pixel_{arm}") for arm in self._arms]
         )
         target = self._target_corners(context)
-        choice = choose_push_direction(
-            corners=corners,
-            target_corners=target,
+        # The pushing rules and the arms' side, the same for every push.
+        rules = dict(
             gains=self._gains,
             size=models.box_size,
             mu=config.mu,
             delta_gamma=math.radians(config.delta_gamma_deg),
             max_lever=config.max_pusher_lever or None,
-            reachable=arms_side_predicate(
-                H_IO=H_IO, p_arms=p_arms, cone_deg=config.arm_side_cone_deg
-            ),
+        )
+
+        def reachable(H):
+            return arms_side_predicate(
+                H_IO=H, p_arms=p_arms, cone_deg=config.arm_side_cone_deg
+            )
+
+        choice = choose_push_direction(
+            corners=corners,
+            target_corners=target,
+            reachable=reachable(H_IO),
+            **rules,
         )
         if not choice.feasible or choice.pushing is None:
             g[_G["plan"]] = [-1.0] + [math.nan] * 6
@@ -676,13 +684,9 @@ class PushSupervisor(LeafSystem):
                 choice=choice,
                 corners=corners,
                 target_corners=target,
-                size=models.box_size,
-                mu=config.mu,
-                delta_gamma=math.radians(config.delta_gamma_deg),
-                max_lever=config.max_pusher_lever or None,
-                gains=self._gains,
                 lever=config.omega_lever,
                 reference=config.reference,
+                **rules,
             )
             two = None
             if (
@@ -693,16 +697,10 @@ class PushSupervisor(LeafSystem):
                 two = plan_two_pushes(
                     corners=corners,
                     target_corners=target,
-                    size=models.box_size,
-                    mu=config.mu,
-                    delta_gamma=math.radians(config.delta_gamma_deg),
-                    max_lever=config.max_pusher_lever or None,
-                    gains=self._gains,
-                    reachable=lambda H: arms_side_predicate(
-                        H_IO=H, p_arms=p_arms, cone_deg=config.arm_side_cone_deg
-                    ),
+                    reachable=reachable,
                     lever=config.omega_lever,
                     reference=config.reference,
+                    **rules,
                 )
             if two is not None:
                 # Push to the intermediate pose first; the prediction kept

@@ -7,9 +7,10 @@ starts, runs one episode (two iiwa arms push the box to its goal, guided by
 the uncalibrated stereo head) and prints the scored result. With a file
 name it also writes a Meshcat recording to open in a browser.
 
-The start below is the default one, which parks (3.8 mm, 1.1 deg). Other
-starts often do not: (0.54, 0.03, 96) ends 6.7 mm and 9.8 deg off; the
-README's campaign section says why.
+The start below is the default one, which parks (3.7 mm, 0.08 deg).
+(0.54, 0.03, 96) parks too (5.0 mm, 0.14 deg); starts that need a sharper
+turn than one forward-only push allows do not (README, "The parking
+campaign").
 """
 
 import dataclasses

@@ -4,12 +4,12 @@
 
 For each campaign seed (``push_servo.park.campaign``), P1's law runs in the
 kinematic loop (``pushing.kinematic``: ideal pushers, no contact, the true
-head camera) with the park gains and planner friction, for three choices
-of the forward-only bound: P1's ``||r||`` (the shipped default), the exact
-lateral lever, and the lateral lever with the pushing points held within
-0.12 m of the motion axis. It counts the starts parked within 1 cm and 2
-deg in 60 s: the ceiling of one forward-only push from one face, before any
-contact dynamics.
+head camera) with the park gains (terminal mode included) and planner
+friction, for three choices of the forward-only bound: P1's ``||r||``, the
+exact lateral lever (the shipped default), and the lateral lever with the
+pushing points held within 0.12 m of the motion axis. It counts the starts
+parked within 1 cm and 2 deg in 60 s: the ceiling of one forward-only push
+from one face, before any contact dynamics.
 """
 
 import argparse
@@ -26,8 +26,8 @@ from push_servo.pushing.kinematic import (
 )
 
 VARIANTS = {
-    "P1 bound ||r|| (default)": dict(omega_lever="norm"),
-    "lateral lever": dict(omega_lever="lateral"),
+    "P1 bound ||r||": dict(omega_lever="norm"),
+    "lateral lever (default)": dict(omega_lever="lateral"),
     "lateral lever, points within 0.12 m": dict(
         omega_lever="lateral", max_pusher_lever_m=0.12
     ),

@@ -1,11 +1,14 @@
 """The seeded parking campaign (issue 5): N random scenarios, in parallel.
 
-    python benchmarks/park_campaign.py --episodes 20 --jobs 2 --out DIR
+    python benchmarks/park_campaign.py --episodes 20 --jobs 2 --out DIR \
+        [--set park.max_pushes=2 ...]
 
 Each episode is drawn by ``push_servo.park.campaign.campaign_scenario``
 from its seed and run to the end (at most 60 s simulated). DIR receives
 one JSON report per episode, ``summary.json`` (success rate, error and time
-distributions, failure reasons) and ``campaign.png``.
+distributions, failure reasons) and ``campaign.png``. ``--set`` overrides
+the base scenario (the default one) as ``push-servo park --set`` does,
+before each episode's draw.
 """
 
 import argparse
@@ -21,12 +24,22 @@ import numpy as np
 MAX_TIME_S = 60.0
 
 
-def _episode(seed: int) -> dict:
+def _base_scenario(overrides: list[str]):
+    """``Scenario()`` with the ``--set`` overrides (ConfigError if bad)."""
+    from push_servo.config_io import load_config
+    from push_servo.scene.scenario import Scenario, check_scenario
+
+    base = load_config(schema=Scenario, overrides=overrides)
+    check_scenario(scenario=base)
+    return base
+
+
+def _episode(job: tuple[int, list[str]]) -> dict:
     from push_servo.park.campaign import campaign_scenario, failure_reason
     from push_servo.park.episode import run_park_episode
-    from push_servo.scene.scenario import Scenario
 
-    base = Scenario()
+    seed, overrides = job
+    base = _base_scenario(overrides)
     base.park = dc.replace(base.park, max_time=MAX_TIME_S)
     scenario, drawn = campaign_scenario(seed=seed, base=base)
     try:
@@ -125,6 +138,13 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", default="campaign")
     parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario field of every episode (repeatable)",
+    )
+    parser.add_argument(
         "--summarize",
         action="store_true",
         help="only summarize the episode reports already in --out",
@@ -139,11 +159,19 @@ def main(argv=None) -> int:
         ]
         return write_summary(reports, out=out, wall=None)
     seeds = range(args.first_seed, args.first_seed + args.episodes)
+    from push_servo.config_io import ConfigError
+
+    try:
+        _base_scenario(args.set)
+    except ConfigError as e:
+        print(f"park_campaign: {e}", file=sys.stderr)
+        return 2
+    jobs = [(seed, list(args.set)) for seed in seeds]
     reports = []
     start = time.perf_counter()
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(args.jobs) as pool:
-        for report in pool.imap_unordered(_episode, seeds):
+        for report in pool.imap_unordered(_episode, jobs):
             seed = report["drawn"]["seed"]
             (out / f"episode_{seed:03d}.json").write_text(
                 json.dumps(report, indent=2)

@@ -19,9 +19,11 @@ Phases (``Phase``):
   are latched in object-fixed coordinates and each is given to the arm
   whose marker is nearer. The top plane is fitted to the triangulated
   corners (``top_plane``).
-- ``ABOVE``, ``DOWN``, ``CONTACT``: each marker moves in straight lines (in
-  the nominal 3-D reconstruction, minimum-jerk timing) to a point
-  ``clearance`` above and ``standoff`` behind its pushing point, down to
+- ``LIFT`` (pushes after the first), ``ABOVE``, ``DOWN``, ``CONTACT``:
+  each marker moves in straight lines (in the nominal 3-D reconstruction,
+  minimum-jerk timing): straight up by ``clearance`` from where the last
+  push left it beside the box, to a point ``clearance`` above (along the
+  top plane's normal) and ``standoff`` behind its pushing point, down to
   the top plane, then forward until the fingertip touches the face: the
   marker on the top plane at the pushing point's pixel, less the fingertip
   radius, plus a small ``preload``.
@@ -72,7 +74,12 @@ import math
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from push_servo.park.top_plane import Plane, fit_top_plane, lift_pixel
+from push_servo.park.top_plane import (
+    Plane,
+    fit_top_plane,
+    lift_pixel,
+    point_above,
+)
 from push_servo.pushing.control_law import PolarGains, reference_point
 from push_servo.pushing.lateral_slip import lateral_displacement
 from push_servo.pushing.polar_state import (
@@ -103,6 +110,7 @@ class Phase(enum.IntEnum):
     RETREAT = 5
     DONE = 6
     FAILED = 7
+    LIFT = 8
 
 
 def polar_gains(config: ParkConfig) -> PolarGains:
@@ -112,6 +120,7 @@ def polar_gains(config: ParkConfig) -> PolarGains:
         k_alpha=config.k_alpha,
         k_phi=config.k_phi,
         terminal_rho=config.terminal_rho_px,
+        bound_margin=config.bound_margin,
     )
 
 
@@ -581,7 +590,12 @@ class PushSupervisor(LeafSystem):
         elif ok:
             if phase == Phase.WAIT:
                 phase = self._plan(context, g, arm_state)
-            elif phase in (Phase.ABOVE, Phase.DOWN, Phase.CONTACT):
+            elif phase in (
+                Phase.LIFT,
+                Phase.ABOVE,
+                Phase.DOWN,
+                Phase.CONTACT,
+            ):
                 if all(
                     clock >= a[_ARM["t0"]] + a[_ARM["T"]] + 0.3
                     for a in arm_state.values()
@@ -624,17 +638,19 @@ class PushSupervisor(LeafSystem):
 
         The object coordinates are metric (the box's nominal size), and the
         homography of the current corners maps them into the image exactly
-        (no calibration); the pixel is lifted to the nominal top plane.
+        (no calibration); the pixel is lifted to the nominal top plane, and
+        the point is ``height`` above that along the plane's normal
+        (``point_above``; a point on the viewing ray put the waypoint
+        ``clearance`` above the standoff point over the box: campaign seeds
+        1 and 5).
         """
         corners = self._eval(context, "box_corners_left").reshape(4, 2)
         H_IO = object_homography(corners=corners, size=self._models.box_size)
         uv = object_to_image(H_IO=H_IO, p=np.asarray(q_obj, float))
-        return (
-            lift_pixel(
-                rig=self._models.rig, plane=self._plane(g), uv=uv, height=height
-            ),
-            uv,
+        above = point_above(
+            rig=self._models.rig, plane=self._plane(g), uv=uv, height=height
         )
+        return above, uv
 
     def _arm_point(self, g, a, *, behind):
         """Object-fixed point ``behind`` metres behind the arm's pushing
@@ -734,30 +750,43 @@ class PushSupervisor(LeafSystem):
         for arm, pusher in zip(self._arms, order, strict=True):
             arm_state[arm][_ARM["pusher"]] = pusher
         config = self._config
+        # After a push the fingertips are beside the box, at push height:
+        # they rise straight up first (LIFT), so that the way to another
+        # face passes above the box.
+        lift = g[_G["pushes"]] > 1
         for arm in self._arms:
             a = arm_state[arm]
-            behind = config.fingertip_radius + config.standoff
-            above, _ = self._target(
-                context,
-                g,
-                q_obj=self._arm_point(g, a, behind=behind),
-                height=config.clearance,
-            )
             start = self._eval(context, f"p_ClT_{arm}")
+            if lift:
+                end = start + config.clearance * self._plane(g).n
+            else:
+                end, _ = self._target(
+                    context,
+                    g,
+                    q_obj=self._arm_point(
+                        g, a, behind=config.fingertip_radius + config.standoff
+                    ),
+                    height=config.clearance,
+                )
             self._segment(
                 a,
                 start=start,
-                end=above,
+                end=end,
                 clock=g[_G["clock"]],
                 speed=config.approach_speed,
             )
-        return Phase.ABOVE
+        return Phase.LIFT if lift else Phase.ABOVE
 
     def _next_move(self, context, g, arm_state, phase) -> Phase:
         config = self._config
         for arm in self._arms:
             a = arm_state[arm]
-            if phase == Phase.ABOVE:
+            height = 0.0
+            if phase == Phase.LIFT:
+                behind = config.fingertip_radius + config.standoff
+                speed = config.approach_speed
+                height = config.clearance
+            elif phase == Phase.ABOVE:
                 behind = config.fingertip_radius + config.standoff
                 speed = config.approach_speed
             elif phase == Phase.DOWN:
@@ -774,7 +803,10 @@ class PushSupervisor(LeafSystem):
                 g[_G["slip_zoom"]] = self._zoom(context)
                 continue
             end, _ = self._target(
-                context, g, q_obj=self._arm_point(g, a, behind=behind)
+                context,
+                g,
+                q_obj=self._arm_point(g, a, behind=behind),
+                height=height,
             )
             self._segment(
                 a,
@@ -783,6 +815,8 @@ class PushSupervisor(LeafSystem):
                 clock=g[_G["clock"]],
                 speed=speed,
             )
+        if phase == Phase.LIFT:
+            return Phase.ABOVE
         return Phase(int(phase) + 1)
 
     def _heading(self, context) -> float:

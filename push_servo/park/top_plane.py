@@ -56,6 +56,19 @@ def lift_pixel(
     return ray * (plane.d + height) / denominator
 
 
+def point_above(
+    *, rig: StereoRig, plane: Plane, uv: np.ndarray, height: float
+) -> np.ndarray:
+    """The point ``height`` above the plane (along its normal) over the
+    plane's point whose left-image projection is ``uv``.
+
+    Not ``lift_pixel(height=...)``, which stays on the viewing ray: with a
+    camera looking down at a slant, that point lies ``height`` times the
+    slant's tangent towards the camera from the one straight above.
+    """
+    return lift_pixel(rig=rig, plane=plane, uv=uv) + height * plane.n
+
+
 def lift_velocity(
     *,
     rig: StereoRig,

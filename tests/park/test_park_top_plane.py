@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 
-from push_servo.park.top_plane import fit_top_plane, lift_pixel, lift_velocity
+from push_servo.park.top_plane import (
+    fit_top_plane,
+    lift_pixel,
+    lift_velocity,
+    point_above,
+)
 from push_servo.stereo.rig import StereoRig, intrinsics_matrix, project_points
 
 
@@ -90,3 +95,30 @@ def test_a_zoom_divides_the_nominal_depth():
     n = old.n / np.array([1.0, 1.0, 1.0 / k])
     np.testing.assert_allclose(new.n, n / np.linalg.norm(n), atol=1e-9)
     assert new.d == pytest.approx(old.d / np.linalg.norm(n), abs=1e-9)
+
+
+def test_point_above_is_straight_above_not_along_the_ray():
+    """A waypoint ``height`` above a face point lies on the face's normal
+    through it; the point at that height on the viewing ray does not (it
+    is ``height`` times the slant's tangent towards the camera)."""
+    dut_rig = rig()
+    normal = np.array([0.0, -0.7, -0.7])  # Seen at a 45 deg slant.
+    corners, normal = tilted_square(
+        centre=np.array([0.0, 0.0, 1.5]), normal=normal
+    )
+    uv_l, uv_r = project_points(rig=dut_rig, p_ClQ=corners)
+    plane, _ = fit_top_plane(rig=dut_rig, corners_left=uv_l, corners_right=uv_r)
+    q = corners.mean(axis=0)
+    (uv,), _ = project_points(rig=dut_rig, p_ClQ=q[None, :])
+    height = 0.1
+    dut = point_above(rig=dut_rig, plane=plane, uv=uv, height=height)
+    np.testing.assert_allclose(dut, q + height * plane.n, atol=1e-9)
+    on_ray = lift_pixel(rig=dut_rig, plane=plane, uv=uv, height=height)
+    sideways = (on_ray - q) - ((on_ray - q) @ plane.n) * plane.n
+    # The ray's point is off by ~height * tan(slant) (the slant here is
+    # the angle between the ray to q and the normal).
+    ray = q / np.linalg.norm(q)
+    slant = np.arccos(abs(ray @ plane.n))
+    assert np.linalg.norm(sideways) == pytest.approx(
+        height * np.tan(slant), rel=1e-6
+    )

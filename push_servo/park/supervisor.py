@@ -120,7 +120,6 @@ def polar_gains(config: ParkConfig) -> PolarGains:
         k_alpha=config.k_alpha,
         k_phi=config.k_phi,
         terminal_rho=config.terminal_rho_px,
-        bound_margin=config.bound_margin,
     )
 
 

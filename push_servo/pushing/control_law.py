@@ -38,11 +38,6 @@ class PolarGains:
     """Range (units of rho) below which omega turns the object straight to
     the goal's heading, ``omega = -k_alpha phi`` (blended in from twice
     this range); 0 keeps P1's law throughout. See ``polar_control``."""
-    bound_margin: float = 1.0
-    """The fraction of eq. (43)'s bound that ``saturated_control`` allows,
-    ``|omega| <= bound_margin v / r``; 1 is P1's bound. Below 1 the inner
-    pusher keeps moving forward at ``(1 - bound_margin) v`` in the
-    tightest turn, instead of standing still against the face."""
 
 
 @dataclasses.dataclass
@@ -168,7 +163,7 @@ def saturated_control(
     if not math.isfinite(r):
         limit = math.inf
     else:
-        limit = gains.bound_margin * v / r if r > 0.0 else 0.0
+        limit = v / r if r > 0.0 else 0.0
     omega = float(np.clip(omega_raw, -limit, limit))
     return ControlCommand(
         v=v,

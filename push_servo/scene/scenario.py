@@ -213,9 +213,6 @@ class ParkConfig:
     # Below this image range (px) the law turns the box to the goal heading
     # (PolarGains.terminal_rho); 0 is P1's law throughout.
     terminal_rho_px: float = 10.0
-    # The fraction of P1's forward-only turn bound (eq. 43) the law may use
-    # (PolarGains.bound_margin); 1 is P1's bound.
-    bound_margin: float = 1.0
     # P1 eq. (65) contact tracking. Off by default: with frictional contacts
     # that do not slip, the term drags the box sideways instead of sliding
     # the tool along the face (measured: ~15 deg of sideways drift).

@@ -166,18 +166,38 @@ def min_jerk(s: float) -> tuple[float, float]:
 
 
 def arms_side_predicate(
-    *, H_IO: np.ndarray, p_arms: np.ndarray, cone_deg: float
+    *,
+    H_IO: np.ndarray,
+    p_arms: np.ndarray,
+    cone_deg: float,
+    max_cross: float | None = None,
 ):
     """A ``reachable(y_obj, p_left, p_right)`` predicate: the pushed face
-    (outward normal -y) looks towards the arms' markers in the image."""
+    (outward normal -y) looks towards the arms' markers in the image.
+
+    With ``max_cross``, the pushing points must also be shared between the
+    arms without one reaching across to the other's side: along the image
+    line from one marker to the other (at -1/2 and +1/2, the midpoint at
+    0), the outer point of each side lies at most ``max_cross`` beyond the
+    midpoint. Two points both far on one arm's side send the other arm
+    across it (campaign seeds 1 and 2 with two pushes: the arms collided).
+    """
     G = object_to_image(H_IO=H_IO, p=np.zeros(2))
     towards = np.mean(p_arms, axis=0) - G
     towards /= np.linalg.norm(towards)
     cos_cone = math.cos(math.radians(cone_deg))
+    mid = np.mean(p_arms, axis=0)
+    axis = np.asarray(p_arms[0], float) - p_arms[1]
 
     def reachable(*, y_obj, p_left=None, p_right=None, **_):
         _, y_img = object_frame_in_image(H_IO=H_IO, y_obj=np.asarray(y_obj))
-        return float(-y_img @ towards) >= cos_cone
+        if float(-y_img @ towards) < cos_cone:
+            return False
+        if max_cross is None or p_left is None or p_right is None:
+            return True
+        uv = object_to_image(H_IO=H_IO, p=np.stack([p_left, p_right]))
+        s = (uv - mid) @ axis / float(axis @ axis)
+        return bool(s.max() >= -max_cross and s.min() <= max_cross)
 
     return reachable
 
@@ -679,7 +699,10 @@ class PushSupervisor(LeafSystem):
 
         def reachable(H):
             return arms_side_predicate(
-                H_IO=H, p_arms=p_arms, cone_deg=config.arm_side_cone_deg
+                H_IO=H,
+                p_arms=p_arms,
+                cone_deg=config.arm_side_cone_deg,
+                max_cross=config.arm_max_cross or None,
             )
 
         choice = choose_push_direction(

@@ -272,13 +272,19 @@ class ParkConfig:
     # planner's rollout) is taken to an intermediate pose first
     # (pushing.push_plan), where the push counts as done within the
     # intermediate tolerances; the arms then retreat and push again. Off by
-    # default: the plans park the box in the kinematic loop, but the arms'
-    # approach to the other faces is not yet safe (see README, campaign).
+    # default: the plans park the box in the kinematic loop, but each one
+    # found for the campaign's starts sends an arm across the other's side
+    # (arm_max_cross rejects them all; without it the arms collided). See
+    # README, campaign.
     max_pushes: int = 1
     intermediate_rho_tol_px: float = 8.0
     intermediate_phi_tol_deg: float = 4.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0
+    # How far (in units of the image distance between the two markers) the
+    # pushing points may both lie beyond the midpoint on one arm's side
+    # (supervisor.arms_side_predicate); 0 leaves it unchecked.
+    arm_max_cross: float = 0.1
     occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)
 
 

@@ -1,0 +1,48 @@
+"""A push after the first starts by lifting both fingertips straight up."""
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from push_servo.park.diagram import BuildParkDiagram
+from push_servo.park.supervisor import _G, Phase
+from push_servo.scene.scenario import Scenario
+
+
+def _tips(park, context):
+    plant = park.scene.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    return np.array(
+        [
+            plant.GetFrameByName("fingertip", arm.tool)
+            .CalcPoseInWorld(plant_context)
+            .translation()
+            for arm in park.scene.arms
+        ]
+    )
+
+
+def test_a_later_push_lifts_the_tips_straight_up_first():
+    scenario = Scenario()
+    park = BuildParkDiagram(scenario=scenario)
+    simulator = Simulator(park.diagram)
+    simulator.AdvanceTo(0.2)
+    context = simulator.get_context()
+    dut = park.controller.GetSubsystemByName("push_supervisor")
+    dut_context = dut.GetMyMutableContextFromRoot(context)
+    # As if one push had ended: back to WAIT with one push counted.
+    g = dut_context.get_discrete_state(0).get_value().copy()
+    g[_G["phase"]] = float(Phase.WAIT)
+    g[_G["pushes"]] = 1.0
+    dut_context.SetDiscreteState(0, g)
+    start = _tips(park, context)
+    simulator.AdvanceTo(0.3)
+    assert Phase(int(dut.GetOutputPort("phase").Eval(dut_context)[0])) == (
+        Phase.LIFT
+    )
+    # The lift (0.1 m at 0.15 m/s, minimum jerk: 1.25 s) and its settling.
+    simulator.AdvanceTo(1.8)
+    moved = _tips(park, context) - start
+    clearance = scenario.park.clearance
+    # Up by the clearance, within the nominal rig's 5 % and tracking.
+    np.testing.assert_allclose(moved[:, 2], clearance, rtol=0.2)
+    assert np.all(np.linalg.norm(moved[:, :2], axis=1) < 0.2 * clearance)

@@ -7,8 +7,8 @@ starts, runs one episode (two iiwa arms push the box to its goal, guided by
 the uncalibrated stereo head) and prints the scored result. With a file
 name it also writes a Meshcat recording to open in a browser.
 
-The start below is the default one, which parks (3.7 mm, 0.08 deg).
-(0.54, 0.03, 96) parks too (5.0 mm, 0.14 deg); starts that need a sharper
+The start below is the default one, which parks (4.5 mm, 0.09 deg).
+(0.54, 0.03, 96) parks too (5.2 mm, 0.25 deg); starts that need a sharper
 turn than one forward-only push allows do not (README, "The parking
 campaign").
 """

@@ -17,7 +17,7 @@ Two things keep it working without calibration:
   changed image Jacobian.
 
 Measured (one run): rho, alpha and phi stay continuous through the zoom and
-the push does not pause. The box parks 4.7 mm from its goal and 0.04 deg
+the push does not pause. The box parks 4.1 mm from its goal and 0.04 deg
 off in heading (before the slip feedback and the terminal heading mode of
 ``ParkConfig``: 0.4 mm but 4.8 deg off).
 """

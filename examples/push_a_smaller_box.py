@@ -8,7 +8,7 @@ The box (its geometry, inertia and colour pattern) is generated from
 0.34 x 0.26 x 0.15 m box of 1.5 kg goes to the default goal (the tools'
 markers sit at the top of a 0.15 m box, see models/tools).
 
-Measured (one run): parked, 3.8 mm from the goal and 0.13 deg off in
+Measured (one run): parked, 3.4 mm from the goal and 0.20 deg off in
 heading (before the slip feedback and the terminal heading mode of
 ``ParkConfig``: 7.2 mm and 3.5 deg, outside the 2 deg tolerance).
 """

@@ -80,6 +80,12 @@ from push_servo.park.top_plane import (
     lift_pixel,
     point_above,
 )
+from push_servo.pushing.box_rotation import (
+    couple_contacts,
+    heading_error,
+    reducing_sense,
+    rotated_point,
+)
 from push_servo.pushing.control_law import PolarGains, reference_point
 from push_servo.pushing.lateral_slip import lateral_displacement
 from push_servo.pushing.polar_state import (
@@ -111,6 +117,7 @@ class Phase(enum.IntEnum):
     DONE = 6
     FAILED = 7
     LIFT = 8
+    TURN = 9
 
 
 def polar_gains(config: ParkConfig) -> PolarGains:
@@ -204,7 +211,8 @@ def arms_side_predicate(
 
 # Layout of the per-arm state: segment start, end (3 each), t0, duration;
 # push point (3); desired velocity (3); assigned pusher (0 left, 1 right);
-# the turning part of the lead applied at the last update (m).
+# the turning part of the lead applied at the last update (m); the arm's
+# contact point and inward push direction (object coordinates, m).
 _ARM = dict(
     p0=slice(0, 3),
     p1=slice(3, 6),
@@ -214,8 +222,10 @@ _ARM = dict(
     vd=slice(11, 14),
     pusher=14,
     turn_lead=15,
+    point=slice(16, 18),
+    inward=slice(18, 20),
 )
-_ARM_SIZE = 16
+_ARM_SIZE = 20
 # Global state: phase, phase clock, clock at the last update, plane n (3),
 # d, settle timer, plan (7), enabled, y3 (3), time of the last update,
 # the commanded image heading of the box (integral of omega), the plan's
@@ -248,8 +258,15 @@ _G = dict(
     stage_target=slice(42, 50),
     staged=50,
     pushes=51,
+    push_t0=52,
+    turning=53,
+    turned=54,
+    turn_sense=55,
+    turn_phi0=56,
+    turn_H0=slice(57, 66),
+    turn_angle=66,
 )
-_G_SIZE = 52
+_G_SIZE = 67
 
 
 @dc.dataclass
@@ -509,7 +526,7 @@ class PushSupervisor(LeafSystem):
         dt = context.get_time() - g[_G["t_last"]]
         if g[_G["enabled"]] < 0.5:
             dt = 0.0
-        if phase == Phase.PUSH:
+        if phase in (Phase.PUSH, Phase.TURN):
             return a[_ARM["pd"]] + a[_ARM["vd"]] * dt, a[_ARM["vd"]]
         clock = g[_G["clock"]] + dt
         T = max(a[_ARM["T"]], 1e-6)
@@ -598,7 +615,7 @@ class PushSupervisor(LeafSystem):
         clock = g[_G["clock"]]
         if phase != Phase.WAIT:
             self._follow_zoom(context, g, arm_state)
-        first = g[_G["pushes"]] == 0
+        first = g[_G["pushes"]] == 0 and g[_G["turned"]] < 0.5
         if (
             phase == Phase.WAIT
             and first
@@ -622,13 +639,22 @@ class PushSupervisor(LeafSystem):
                     phase = self._next_move(context, g, arm_state, phase)
             elif phase == Phase.PUSH:
                 phase = self._push(context, g, arm_state)
+            elif phase == Phase.TURN:
+                phase = self._turn(context, g, arm_state)
             elif phase == Phase.RETREAT:
                 if all(
                     clock >= a[_ARM["t0"]] + a[_ARM["T"]]
                     for a in arm_state.values()
                 ):
                     stalled = g[_G["stall"]][3] > 0.5
-                    if g[_G["staged"]] > 0.5:
+                    if g[_G["turning"]] > 0.5:
+                        # Turned (or as near as it got): plan the push.
+                        g[_G["turning"]] = 0.0
+                        g[_G["turned"]] = 1.0
+                        g[_G["stall"]] = 0.0
+                        g[_G["settle"]] = 0.0
+                        phase = Phase.WAIT
+                    elif g[_G["staged"]] > 0.5:
                         # At the intermediate pose (or as near as it got):
                         # plan the push to the goal from the new image.
                         g[_G["staged"]] = 0.0
@@ -672,13 +698,9 @@ class PushSupervisor(LeafSystem):
         return above, uv
 
     def _arm_point(self, g, a, *, behind):
-        """Object-fixed point ``behind`` metres behind the arm's pushing
-        point along the push direction (negative: into the face)."""
-        plan = g[_G["plan"]]
-        y_obj = plan[1:3]
-        pusher = int(a[_ARM["pusher"]])
-        P_obj = plan[3 + 2 * pusher : 5 + 2 * pusher]
-        return P_obj - behind * y_obj
+        """Object-fixed point ``behind`` metres behind the arm's contact
+        point along its push direction (negative: into the face)."""
+        return a[_ARM["point"]] - behind * a[_ARM["inward"]]
 
     def _plan(self, context, g, arm_state) -> Phase:
         models, config = self._models, self._config
@@ -757,7 +779,19 @@ class PushSupervisor(LeafSystem):
                     pred.yaw_error_deg,
                     pred.time,
                 ]
-        g[_G["pushes"]] += 1
+        couple = None
+        if (
+            config.turn_first
+            and g[_G["turned"]] < 0.5
+            and g[_G["pushes"]] == 0
+            and predicted is not None
+            and not predicted.prediction.converges
+        ):
+            couple = self._couple(
+                context, H_IO=H_IO, p_arms=p_arms, target=target
+            )
+        if couple is None:
+            g[_G["pushes"]] += 1
         g[_G["plan"]] = np.concatenate([[1.0], y_obj, p_obj.ravel()])
         self._fit_plane(context, g)
         # Give each pushing point to the nearer arm (in the image).
@@ -770,12 +804,23 @@ class PushSupervisor(LeafSystem):
         )
         order = (0, 1) if straight <= crossed else (1, 0)
         for arm, pusher in zip(self._arms, order, strict=True):
-            arm_state[arm][_ARM["pusher"]] = pusher
-        config = self._config
-        # After a push the fingertips are beside the box, at push height:
-        # they rise straight up first (LIFT), so that the way to another
-        # face passes above the box.
-        lift = g[_G["pushes"]] > 1
+            a = arm_state[arm]
+            a[_ARM["pusher"]] = pusher
+            a[_ARM["point"]] = p_obj[pusher]
+            a[_ARM["inward"]] = y_obj
+        if couple is not None:
+            # Turn the box first (phase TURN), then plan again.
+            g[_G["turning"]] = 1.0
+            g[_G["turn_sense"]] = couple.sense
+            g[_G["turn_phi0"]] = math.nan
+            g[_G["turn_angle"]] = 0.0
+            for i, arm in enumerate(self._arms):
+                arm_state[arm][_ARM["point"]] = couple.points[i]
+                arm_state[arm][_ARM["inward"]] = couple.inward[i]
+        # After a push (or a turn) the fingertips are beside the box, at
+        # push height: they rise straight up first (LIFT), so that the way
+        # to another face passes above the box.
+        lift = g[_G["pushes"]] > 1 or g[_G["turned"]] > 0.5
         for arm in self._arms:
             a = arm_state[arm]
             start = self._eval(context, f"p_ClT_{arm}")
@@ -823,6 +868,10 @@ class PushSupervisor(LeafSystem):
                 g[_G["H_last"]] = self._homography(context).ravel()
                 g[_G["slip"]] = 0.0
                 g[_G["slip_zoom"]] = self._zoom(context)
+                g[_G["push_t0"]] = g[_G["clock"]]
+                g[_G["turn_H0"]] = g[_G["H_last"]]
+                g[_G["stall"]] = 0.0
+                g[_G["settle"]] = 0.0
                 continue
             end, _ = self._target(
                 context,
@@ -839,6 +888,8 @@ class PushSupervisor(LeafSystem):
             )
         if phase == Phase.LIFT:
             return Phase.ABOVE
+        if phase == Phase.CONTACT and g[_G["turning"]] > 0.5:
+            return Phase.TURN
         return Phase(int(phase) + 1)
 
     def _heading(self, context) -> float:
@@ -922,6 +973,107 @@ class PushSupervisor(LeafSystem):
         g[_G["stall"]] = stall
         return bool(stall[3] > 0.5)
 
+    def _retreat(self, context, g, arm_state) -> Phase:
+        """Starts the markers' way straight back from the faces."""
+        config = self._config
+        for arm in self._arms:
+            a = arm_state[arm]
+            end, _ = self._target(
+                context,
+                g,
+                q_obj=self._arm_point(
+                    g, a, behind=config.fingertip_radius + config.retreat
+                ),
+                # Straight back at push height: rising while the fingertip
+                # still touches the face dragged the box by 1-1.6 cm
+                # (campaign seeds 14, 16, 20).
+                height=0.0,
+            )
+            self._segment(
+                a,
+                start=a[_ARM["pd"]],
+                end=end,
+                clock=g[_G["clock"]],
+                speed=config.approach_speed,
+            )
+        return Phase.RETREAT
+
+    def _couple(self, context, *, H_IO, p_arms, target):
+        """The turn's faces and points (``pushing.box_rotation``), or None
+        when the heading is already within ``turn_tol_deg`` or no pair of
+        faces looks at the two arms."""
+        config, size = self._config, self._models.box_size
+        corners = self._eval(context, "box_corners_left")
+        phi = heading_error(corners=corners, target_corners=target, size=size)
+        if abs(phi) < math.radians(config.turn_tol_deg):
+            return None
+        sense = reducing_sense(H_IO=H_IO, target_corners=target, size=size)
+        return couple_contacts(
+            H_IO=H_IO,
+            size=size,
+            p_arms=p_arms,
+            sense=sense,
+            corner_margin=config.turn_corner_margin,
+            front_offset=config.turn_front_offset,
+        )
+
+    def _turn(self, context, g, arm_state) -> Phase:
+        """TURN: both pushers carry their contact points round the box's
+        centre as it was at contact (the top face's homography then), so
+        that the two opposite pushes also hold the box in place. The
+        commanded angle grows at ``turn_rate_deg_s`` up to the heading
+        error seen at contact, and never more than ``turn_lead_deg`` ahead
+        of the box's measured turn; the pushers follow that angle, not
+        the box, so a box that runs ahead is not chased. They press
+        ``turn_press`` into the faces. Done when ``|phi_bar|`` stays under
+        ``turn_tol_deg`` for ``settle_time`` or stops improving for
+        ``stall_time``."""
+        config, size = self._config, self._models.box_size
+        target = self._stage_target(context, g)
+        phi = heading_error(
+            corners=self._eval(context, "box_corners_left"),
+            target_corners=target,
+            size=size,
+        )
+        tol = math.radians(config.turn_tol_deg)
+        g[_G["settle"]] = (
+            g[_G["settle"]] + self._period if abs(phi) < tol else 0.0
+        )
+        stalled = self._stalled(g, np.array([1e6, 0.0, phi]))
+        if g[_G["settle"]] >= config.settle_time or stalled:
+            g[_G["stall"]] = 0.0
+            return self._retreat(context, g, arm_state)
+        if not np.isfinite(g[_G["turn_phi0"]]):
+            g[_G["turn_phi0"]] = phi
+        phi0 = g[_G["turn_phi0"]]
+        turned = (phi0 - phi) * math.copysign(1.0, phi0)
+        last = g[_G["turn_angle"]]
+        angle = max(
+            last,
+            min(
+                abs(phi0),
+                last + math.radians(config.turn_rate_deg_s) * self._period,
+                turned + math.radians(config.turn_lead_deg),
+            ),
+        )
+        g[_G["turn_angle"]] = angle
+        sense = int(g[_G["turn_sense"]])
+        H0 = g[_G["turn_H0"]].reshape(3, 3)
+        press = config.fingertip_radius - config.turn_press
+        for arm in self._arms:
+            a = arm_state[arm]
+            q = rotated_point(
+                p_obj=self._arm_point(g, a, behind=press), angle=sense * angle
+            )
+            uv = object_to_image(H_IO=H0, p=q)
+            new = point_above(
+                rig=self._models.rig, plane=self._plane(g), uv=uv, height=0.0
+            )
+            current = a[_ARM["pd"]] + a[_ARM["vd"]] * self._period
+            a[_ARM["pd"]] = current
+            a[_ARM["vd"]] = (new - current) / self._period
+        return Phase.TURN
+
     def _push(self, context, g, arm_state) -> Phase:
         config, rig = self._config, self._models.rig
         plane = self._plane(g)
@@ -938,38 +1090,21 @@ class PushSupervisor(LeafSystem):
         g[_G["settle"]] = g[_G["settle"]] + self._period if done else 0.0
         stalled = self._stalled(g, state)
         if g[_G["settle"]] >= config.settle_time or stalled:
-            for arm in self._arms:
-                a = arm_state[arm]
-                start = a[_ARM["pd"]]
-                end, _ = self._target(
-                    context,
-                    g,
-                    q_obj=self._arm_point(
-                        g, a, behind=config.fingertip_radius + config.retreat
-                    ),
-                    # Straight back at push height: rising while the
-                    # fingertip still touches the face dragged the box by
-                    # 1-1.6 cm (campaign seeds 14, 16, 20).
-                    height=0.0,
-                )
-                self._segment(
-                    a,
-                    start=start,
-                    end=end,
-                    clock=g[_G["clock"]],
-                    speed=config.approach_speed,
-                )
-            return Phase.RETREAT
+            return self._retreat(context, g, arm_state)
         # Sideways slip is taken back by moving both pushers along the face
         # (x_obj), so the box keeps to the unicycle model the law assumes.
         plan = g[_G["plan"]]
         x_obj = np.array([plan[2], -plan[1]])
         slip_speed = -config.k_slip * self._slip(context, g)
+        ramp = 1.0
+        if config.push_ramp_time > 0.0:
+            elapsed = g[_G["clock"]] - g[_G["push_t0"]]
+            ramp = min(1.0, max(0.0, elapsed / config.push_ramp_time))
         pushes = {}
         for arm in self._arms:
             a = arm_state[arm]
             side = ("left", "right")[int(a[_ARM["pusher"]])]
-            uv_dot = self._eval(context, f"tool_velocity_{side}")
+            uv_dot = ramp * self._eval(context, f"tool_velocity_{side}")
             speed = np.linalg.norm(uv_dot)
             if speed > config.max_push_speed_px:
                 uv_dot = uv_dot * config.max_push_speed_px / speed

@@ -229,6 +229,10 @@ class ParkConfig:
     # ~0.085 keeps the two wrists (0.08 m collision spheres) apart.
     max_pusher_lever: float = 0.0
     max_push_speed_px: float = 40.0
+    # Soft start (s): over the first push_ramp_time of a push both pushers'
+    # velocities are scaled by t / push_ramp_time (v and omega together, so
+    # the path's curvature, and the unicycle path, are unchanged); 0: off.
+    push_ramp_time: float = 0.0
     standoff: float = 0.06
     clearance: float = 0.10
     approach_speed: float = 0.15
@@ -285,6 +289,22 @@ class ParkConfig:
     # pushing points may both lie beyond the midpoint on one arm's side
     # (supervisor.arms_side_predicate); 0 leaves it unchecked.
     arm_max_cross: float = 0.1
+    # Turn first (phase TURN, pushing.box_rotation): when the rollout says
+    # one push cannot park the box, the arms first turn it in place with a
+    # couple (pushes on the two faces that look towards them) until the
+    # image heading error is under turn_tol_deg, then plan the push.
+    turn_first: bool = True
+    turn_tol_deg: float = 3.0
+    # How far ahead of the box's heading the pushers carry their contact
+    # points (deg), and how far into the faces they press (m).
+    turn_lead_deg: float = 4.0
+    turn_press: float = 0.002
+    # The commanded turn's rate (deg/s).
+    turn_rate_deg_s: float = 8.0
+    # The end pusher's distance from its face's end, and the other's from
+    # the middle of its face (m).
+    turn_corner_margin: float = 0.04
+    turn_front_offset: float = 0.0
     occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)
 
 

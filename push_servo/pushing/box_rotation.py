@@ -1,0 +1,175 @@
+"""Turning the box in place with a couple: two pushers on opposite faces.
+
+P1 pushes with both pushers on one face, so the box can only follow a
+forward-only unicycle path whose tightest turn is the pushers' lever arm.
+A start close to the goal with a large heading error then has no path
+(campaign seeds 1, 2, 3, 8, 12, 19, 20). Two equal and opposite pushes on
+the two faces that look towards the arms, at points offset along those
+faces, form a pure couple: the box turns about its centre of friction and
+does not translate. This module holds the plain geometry; the supervisor
+(``park.supervisor``, phase ``TURN``) sequences it.
+
+Everything is in the metric object-fixed coordinates of
+``polar_state.canonical_corners`` and in the image, through the top face's
+homography ``H_IO``: no calibration.
+
+- ``heading_error``: P1's ``phi_bar`` (eq. 6) of the current corners
+  against the target corners.
+- ``reducing_sense``: the sense (+1 / -1, counter-clockwise positive in
+  object coordinates) of the rotation that reduces ``|phi_bar|``, by
+  rotating the object points and measuring ``phi_bar`` again.
+- ``couple_contacts``: for a sense, the faces and points: the box axis
+  most nearly along the image line between the two arms' markers gives
+  the two faces, each arm pushes the face whose outward normal looks
+  towards it, and the point on each face is chosen so that both pushes
+  turn the box the same way (the torque of an inward push at face
+  coordinate ``s`` along the face tangent is ``s`` times the force). The
+  arm whose face end nearest the arms gives that sense pushes near that
+  end (``rear_offset``); the other pushes at ``front_offset`` from the
+  middle of its face, so that neither reaches far from the arms.
+- ``rotated_point``: an object point carried by a rotation of the box
+  about its centre (where a pusher must be once the box has turned).
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from push_servo.pushing.polar_state import (
+    apply_homography,
+    canonical_corners,
+    object_frame_in_image,
+    polar_state_from_corners,
+)
+
+
+def rotation_matrix(angle: float) -> np.ndarray:
+    """The 2-D rotation by ``angle`` (rad, counter-clockwise)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def rotated_point(*, p_obj, angle: float) -> np.ndarray:
+    """Object point ``p_obj`` after the box turns by ``angle`` about its
+    centre (the object origin), in the box's current object coordinates."""
+    return rotation_matrix(angle) @ np.asarray(p_obj, float)
+
+
+def heading_error(*, corners, target_corners, size) -> float:
+    """``phi_bar`` (rad) of ``corners`` against ``target_corners``."""
+    state = polar_state_from_corners(
+        corners=np.asarray(corners, float).reshape(4, 2),
+        target_corners=np.asarray(target_corners, float).reshape(4, 2),
+        y_obj=np.array([0.0, 1.0]),
+        size=size,
+    )
+    return float(state[2])
+
+
+def turned_corners(*, H_IO, size, angle: float) -> np.ndarray:
+    """The image corners of the box turned by ``angle`` about its centre."""
+    q = canonical_corners(size=size) @ rotation_matrix(angle).T
+    return apply_homography(H=H_IO, p=q)
+
+
+def reducing_sense(*, H_IO, target_corners, size, step_deg=1.0) -> int:
+    """+1 or -1: the object-frame sense of rotation that reduces
+    ``|phi_bar|`` (0 when neither does, at ``phi_bar`` = 0)."""
+    step = math.radians(step_deg)
+    errors = [
+        abs(
+            heading_error(
+                corners=turned_corners(H_IO=H_IO, size=size, angle=a),
+                target_corners=target_corners,
+                size=size,
+            )
+        )
+        for a in (0.0, step, -step)
+    ]
+    if errors[1] < errors[0] and errors[1] <= errors[2]:
+        return 1
+    if errors[2] < errors[0]:
+        return -1
+    return 0
+
+
+@dc.dataclass
+class CoupleContacts:
+    """Per arm (in the order given): the object point on the face where
+    the pusher touches, and the inward push direction (unit)."""
+
+    points: np.ndarray  # (2, 2)
+    inward: np.ndarray  # (2, 2)
+    sense: int
+
+    def torques(self) -> np.ndarray:
+        """Each push's torque about the centre per unit force."""
+        p, d = self.points, self.inward
+        return p[:, 0] * d[:, 1] - p[:, 1] * d[:, 0]
+
+
+def couple_contacts(
+    *,
+    H_IO,
+    size,
+    p_arms,
+    sense: int,
+    corner_margin: float,
+    front_offset: float = 0.0,
+    min_alignment: float = math.cos(math.radians(50.0)),
+) -> CoupleContacts | None:
+    """The two faces and points of a couple of ``sense`` (see module note).
+
+    Args:
+        H_IO: object-to-image homography of the current corners.
+        size: the box's nominal (x, y) size (m).
+        p_arms: ``(2, 2)`` image pixels of the two arms' markers.
+        sense: +1 or -1 (object-frame counter-clockwise positive).
+        corner_margin: distance (m) of the end point from the face's end.
+        front_offset: distance (m) of the other point from the middle of
+            its face, towards its far end.
+        min_alignment: the smallest |cos| between the chosen box axis and
+            the marker line in the image; below it (the box turned ~45 deg
+            to the arms) no pair of faces looks at the two arms: None.
+
+    Returns:
+        ``CoupleContacts`` or None.
+    """
+    if sense not in (1, -1):
+        return None
+    p_arms = np.asarray(p_arms, float)
+    line = p_arms[0] - p_arms[1]
+    line /= np.linalg.norm(line)
+    half = 0.5 * np.asarray(size, float)
+    best = None
+    for k, axis in enumerate(np.eye(2)):
+        _, e_img = object_frame_in_image(H_IO=H_IO, y_obj=axis)
+        cos = float(e_img @ line)
+        if best is None or abs(cos) > abs(best[1]):
+            best = (k, cos)
+    k, cos = best
+    if abs(cos) < min_alignment:
+        return None
+    axis = np.eye(2)[k]
+    # Outward normals: the first arm's face looks along +line.
+    normals = [math.copysign(1.0, cos) * axis, -math.copysign(1.0, cos) * axis]
+    # Towards the arms, in object coordinates.
+    mid = np.mean(p_arms, axis=0)
+    H_OI = np.linalg.inv(H_IO)
+    arms_obj = apply_homography(H=H_OI, p=mid[None, :])[0]
+    reach = half[k]  # distance of the face from the centre
+    along = half[1 - k]  # half-length of the face
+    points, inward = [], []
+    for n in normals:
+        t = np.array([-n[1], n[0]])  # torque of an inward push at s t: s
+        rear = math.copysign(1.0, float(t @ arms_obj))
+        if rear == sense:
+            s = sense * (along - corner_margin)
+        else:
+            s = sense * front_offset
+        points.append(reach * n + s * t)
+        inward.append(-n)
+    return CoupleContacts(
+        points=np.array(points), inward=np.array(inward), sense=sense
+    )

@@ -295,6 +295,9 @@ class ParkConfig:
     # image heading error is under turn_tol_deg, then plan the push.
     turn_first: bool = True
     turn_tol_deg: float = 3.0
+    # Also turn first when |phi_bar| is above this (deg; 0: only when the
+    # rollout says one push cannot park).
+    turn_above_deg: float = 0.0
     # How far ahead of the box's heading the pushers carry their contact
     # points (deg), and how far into the faces they press (m).
     turn_lead_deg: float = 4.0

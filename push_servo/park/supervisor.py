@@ -51,6 +51,20 @@ Phases (``Phase``):
 - ``DONE``, or ``FAILED`` after a stalled push or when no push is
   feasible.
 
+Turn first (``turn_first``): when the rollout says that the push cannot
+park the box (a start close to the goal with a large heading error has no
+forward-only path with the pushers' turning radius), or when
+``|phi_bar|`` is above ``turn_above_deg``, the arms first turn the box in
+place with a couple (``pushing.box_rotation``): each pushes the face that
+looks towards it, one near the face's end nearer the arms and the other at
+the middle of its face, the two pushes equal and opposite. ``LIFT`` (not
+before the first move), ``ABOVE``, ``DOWN`` and ``CONTACT`` bring the
+fingertips to those faces, ``TURN`` carries the contact points round the
+box's centre (as seen at contact) at ``turn_rate_deg_s`` until
+``|phi_bar|`` is under ``turn_tol_deg``, and ``RETREAT`` backs them off;
+then the supervisor plans the push from the new image. P1 has no such
+move: it is ours.
+
 Two pushes (``max_pushes`` 2): when the rollout says that no single push
 parks the box, the planner looks for an intermediate pose from which a
 second push does (``pushing.push_plan``). The first push then aims at that
@@ -83,8 +97,8 @@ from push_servo.park.top_plane import (
 from push_servo.pushing.box_rotation import (
     couple_contacts,
     heading_error,
-    reducing_sense,
     rotated_point,
+    turn_to_zero,
 )
 from push_servo.pushing.control_law import PolarGains, reference_point
 from push_servo.pushing.lateral_slip import lateral_displacement
@@ -263,10 +277,12 @@ _G = dict(
     turned=54,
     turn_sense=55,
     turn_phi0=56,
+    turn_target=67,
+    turn_slope=68,
     turn_H0=slice(57, 66),
     turn_angle=66,
 )
-_G_SIZE = 67
+_G_SIZE = 69
 
 
 @dc.dataclass
@@ -785,10 +801,15 @@ class PushSupervisor(LeafSystem):
             and g[_G["turned"]] < 0.5
             and g[_G["pushes"]] == 0
             and predicted is not None
-            and not predicted.prediction.converges
         ):
             couple = self._couple(
-                context, H_IO=H_IO, p_arms=p_arms, target=target
+                context,
+                g,
+                H_IO=H_IO,
+                p_arms=p_arms,
+                target=target,
+                y_obj=y_obj,
+                converges=predicted.prediction.converges,
             )
         if couple is None:
             g[_G["pushes"]] += 1
@@ -811,7 +832,6 @@ class PushSupervisor(LeafSystem):
         if couple is not None:
             # Turn the box first (phase TURN), then plan again.
             g[_G["turning"]] = 1.0
-            g[_G["turn_sense"]] = couple.sense
             g[_G["turn_phi0"]] = math.nan
             g[_G["turn_angle"]] = 0.0
             for i, arm in enumerate(self._arms):
@@ -998,17 +1018,31 @@ class PushSupervisor(LeafSystem):
             )
         return Phase.RETREAT
 
-    def _couple(self, context, *, H_IO, p_arms, target):
-        """The turn's faces and points (``pushing.box_rotation``), or None
-        when the heading is already within ``turn_tol_deg`` or no pair of
-        faces looks at the two arms."""
+    def _couple(self, context, g, *, H_IO, p_arms, target, y_obj, converges):
+        """The turn first, if one is wanted: its faces and points
+        (``pushing.box_rotation``), with its angle, sense and the sign of
+        ``d phi_bar / d angle`` stored in ``g``. None when the push is
+        predicted to park and the turn would be under ``turn_above_deg``,
+        when it would be under ``turn_tol_deg``, or when no pair of faces
+        looks at the two arms.
+        """
         config, size = self._config, self._models.box_size
-        corners = self._eval(context, "box_corners_left")
-        phi = heading_error(corners=corners, target_corners=target, size=size)
-        if abs(phi) < math.radians(config.turn_tol_deg):
+        component = {"facing_goal": 1, "goal_heading": 2}[config.turn_to]
+        angle, slope = turn_to_zero(
+            H_IO=H_IO,
+            target_corners=target,
+            size=size,
+            y_obj=y_obj,
+            component=component,
+        )
+        degrees = abs(math.degrees(angle))
+        wanted = not converges or (
+            config.turn_above_deg > 0.0 and degrees > config.turn_above_deg
+        )
+        if not wanted or degrees < config.turn_tol_deg:
             return None
-        sense = reducing_sense(H_IO=H_IO, target_corners=target, size=size)
-        return couple_contacts(
+        sense = 1 if angle > 0.0 else -1
+        couple = couple_contacts(
             H_IO=H_IO,
             size=size,
             p_arms=p_arms,
@@ -1016,6 +1050,11 @@ class PushSupervisor(LeafSystem):
             corner_margin=config.turn_corner_margin,
             front_offset=config.turn_front_offset,
         )
+        if couple is not None:
+            g[_G["turn_sense"]] = sense
+            g[_G["turn_target"]] = abs(angle)
+            g[_G["turn_slope"]] = slope
+        return couple
 
     def _turn(self, context, g, arm_state) -> Phase:
         """TURN: both pushers carry their contact points round the box's
@@ -1025,9 +1064,10 @@ class PushSupervisor(LeafSystem):
         error seen at contact, and never more than ``turn_lead_deg`` ahead
         of the box's measured turn; the pushers follow that angle, not
         the box, so a box that runs ahead is not chased. They press
-        ``turn_press`` into the faces. Done when ``|phi_bar|`` stays under
-        ``turn_tol_deg`` for ``settle_time`` or stops improving for
-        ``stall_time``."""
+        ``turn_press`` into the faces. The box's turn is measured by the
+        change of ``phi_bar``. Done when it stays within ``turn_tol_deg``
+        of the planned angle (or beyond) for ``settle_time``, or stops
+        growing for ``stall_time``."""
         config, size = self._config, self._models.box_size
         target = self._stage_target(context, g)
         phi = heading_error(
@@ -1035,29 +1075,29 @@ class PushSupervisor(LeafSystem):
             target_corners=target,
             size=size,
         )
+        if not np.isfinite(g[_G["turn_phi0"]]):
+            g[_G["turn_phi0"]] = phi
+        sense = int(g[_G["turn_sense"]])
+        goal = g[_G["turn_target"]]
+        turned = (phi - g[_G["turn_phi0"]]) * g[_G["turn_slope"]] * sense
         tol = math.radians(config.turn_tol_deg)
         g[_G["settle"]] = (
-            g[_G["settle"]] + self._period if abs(phi) < tol else 0.0
+            g[_G["settle"]] + self._period if turned > goal - tol else 0.0
         )
-        stalled = self._stalled(g, np.array([1e6, 0.0, phi]))
+        stalled = self._stalled(g, np.array([1e6, 0.0, goal - turned]))
         if g[_G["settle"]] >= config.settle_time or stalled:
             g[_G["stall"]] = 0.0
             return self._retreat(context, g, arm_state)
-        if not np.isfinite(g[_G["turn_phi0"]]):
-            g[_G["turn_phi0"]] = phi
-        phi0 = g[_G["turn_phi0"]]
-        turned = (phi0 - phi) * math.copysign(1.0, phi0)
         last = g[_G["turn_angle"]]
         angle = max(
             last,
             min(
-                abs(phi0),
+                goal,
                 last + math.radians(config.turn_rate_deg_s) * self._period,
                 turned + math.radians(config.turn_lead_deg),
             ),
         )
         g[_G["turn_angle"]] = angle
-        sense = int(g[_G["turn_sense"]])
         H0 = g[_G["turn_H0"]].reshape(3, 3)
         press = config.fingertip_radius - config.turn_press
         for arm in self._arms:

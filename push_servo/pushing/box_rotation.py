@@ -15,9 +15,6 @@ homography ``H_IO``: no calibration.
 
 - ``heading_error``: P1's ``phi_bar`` (eq. 6) of the current corners
   against the target corners.
-- ``reducing_sense``: the sense (+1 / -1, counter-clockwise positive in
-  object coordinates) of the rotation that reduces ``|phi_bar|``, by
-  rotating the object points and measuring ``phi_bar`` again.
 - ``couple_contacts``: for a sense, the faces and points: the box axis
   most nearly along the image line between the two arms' markers gives
   the two faces, each arm pushes the face whose outward normal looks
@@ -29,6 +26,9 @@ homography ``H_IO``: no calibration.
   middle of its face, so that neither reaches far from the arms.
 - ``rotated_point``: an object point carried by a rotation of the box
   about its centre (where a pusher must be once the box has turned).
+- ``turn_to_zero``: how far to turn so that the motion axis points at
+  the goal (``alpha_bar`` = 0) or the box has the goal heading
+  (``phi_bar`` = 0).
 """
 
 import dataclasses as dc
@@ -73,25 +73,40 @@ def turned_corners(*, H_IO, size, angle: float) -> np.ndarray:
     return apply_homography(H=H_IO, p=q)
 
 
-def reducing_sense(*, H_IO, target_corners, size, step_deg=1.0) -> int:
-    """+1 or -1: the object-frame sense of rotation that reduces
-    ``|phi_bar|`` (0 when neither does, at ``phi_bar`` = 0)."""
+def state_after_turn(*, H_IO, target_corners, size, y_obj, angle) -> np.ndarray:
+    """P1's image state ``[rho_bar, alpha_bar, phi_bar]`` (eq. 6) of the
+    box turned in place by ``angle`` (rad, object frame)."""
+    return polar_state_from_corners(
+        corners=turned_corners(H_IO=H_IO, size=size, angle=angle),
+        target_corners=np.asarray(target_corners, float).reshape(4, 2),
+        y_obj=np.asarray(y_obj, float),
+        size=size,
+    )
+
+
+def turn_to_zero(*, H_IO, target_corners, size, y_obj, component, step_deg=1.0):
+    """The in-place turn (rad, object frame, signed) that brings
+    ``alpha_bar`` (``component`` 1: the motion axis ``y_obj`` points at
+    the goal) or ``phi_bar`` (2: the goal heading) to zero, and the sign
+    (+1 / -1) of ``d phi_bar / d angle``.
+
+    Turning in place does not move the centre, so ``alpha_bar`` and
+    ``phi_bar`` both change by the turn (exactly from above, nearly under
+    perspective); a few secant steps find the zero.
+    """
+    kw = dict(H_IO=H_IO, target_corners=target_corners, size=size, y_obj=y_obj)
     step = math.radians(step_deg)
-    errors = [
-        abs(
-            heading_error(
-                corners=turned_corners(H_IO=H_IO, size=size, angle=a),
-                target_corners=target_corners,
-                size=size,
-            )
-        )
-        for a in (0.0, step, -step)
-    ]
-    if errors[1] < errors[0] and errors[1] <= errors[2]:
-        return 1
-    if errors[2] < errors[0]:
-        return -1
-    return 0
+    x0 = state_after_turn(angle=0.0, **kw)
+    x1 = state_after_turn(angle=step, **kw)
+    a0, a1 = 0.0, step
+    f0, f1 = float(x0[component]), float(x1[component])
+    for _ in range(8):
+        if f1 == f0 or abs(f1) < 1e-10:
+            break
+        a0, a1 = a1, a1 - f1 * (a1 - a0) / (f1 - f0)
+        f0, f1 = f1, float(state_after_turn(angle=a1, **kw)[component])
+    slope = math.copysign(1.0, float(x1[2] - x0[2]))
+    return a1, slope
 
 
 @dc.dataclass

@@ -294,9 +294,13 @@ class ParkConfig:
     # couple (pushes on the two faces that look towards them) until the
     # image heading error is under turn_tol_deg, then plan the push.
     turn_first: bool = True
+    # Turn until the motion axis points at the goal ("facing_goal",
+    # alpha_bar = 0: one curve left for P1's law) or to the goal heading
+    # ("goal_heading", phi_bar = 0).
+    turn_to: str = "facing_goal"
     turn_tol_deg: float = 3.0
-    # Also turn first when |phi_bar| is above this (deg; 0: only when the
-    # rollout says one push cannot park).
+    # Also turn first when the turn would be larger than this (deg; 0:
+    # only when the rollout says one push cannot park).
     turn_above_deg: float = 0.0
     # How far ahead of the box's heading the pushers carry their contact
     # points (deg), and how far into the faces they press (m).
@@ -350,6 +354,7 @@ def load_scenario(
 _CHOICES = {
     "park.omega_lever": ("norm", "lateral"),
     "park.reference": ("centre", "pushers"),
+    "park.turn_to": ("facing_goal", "goal_heading"),
 }
 
 

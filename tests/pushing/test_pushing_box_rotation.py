@@ -1,0 +1,154 @@
+"""The turn in place: heading error, sense and the couple's contacts."""
+
+import math
+
+import numpy as np
+import pytest
+
+from push_servo.pushing.box_rotation import (
+    couple_contacts,
+    heading_error,
+    rotated_point,
+    state_after_turn,
+    turn_to_zero,
+    turned_corners,
+)
+from push_servo.pushing.polar_state import apply_homography, canonical_corners
+
+SIZE = (0.40, 0.30)
+# A projective view of the table plane (metres -> pixels, v down), not
+# affine, and one that is (a camera looking straight down).
+H_PROJECTIVE = np.array(
+    [[520.0, 40.0, 320.0], [-30.0, -480.0, 240.0], [0.05, 0.3, 1.0]]
+)
+H_DOWN = np.array([[0.0, -600.0, 320.0], [-600.0, 0.0, 600.0], [0, 0, 1.0]])
+
+
+def _pose_map(x, y, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+
+
+def _corners(H_IW, pose):
+    H_IO = H_IW @ _pose_map(*pose)
+    return H_IO, apply_homography(H=H_IO, p=canonical_corners(size=SIZE))
+
+
+def test_rotated_point_is_a_rotation_about_the_centre():
+    p = np.array([0.2, 0.05])
+    q = rotated_point(p_obj=p, angle=0.3)
+    assert np.linalg.norm(q) == pytest.approx(np.linalg.norm(p))
+    assert math.atan2(q[1], q[0]) - math.atan2(p[1], p[0]) == (
+        pytest.approx(0.3)
+    )
+
+
+@pytest.mark.parametrize("H_IW", [H_PROJECTIVE, H_DOWN])
+def test_turned_corners_are_the_image_of_the_turned_box(H_IW):
+    pose = (0.6, 0.05, 1.9)
+    H_IO, _ = _corners(H_IW, pose)
+    dut = turned_corners(H_IO=H_IO, size=SIZE, angle=0.25)
+    _, expected = _corners(H_IW, (0.6, 0.05, 1.9 + 0.25))
+    np.testing.assert_allclose(dut, expected, atol=1e-9)
+
+
+def test_heading_error_is_the_yaw_error_seen_from_above():
+    """Looking straight down, |phi_bar| is the yaw error exactly."""
+    _, target = _corners(H_DOWN, (0.74, 0.0, math.pi / 2))
+    for dyaw in (-0.5, -0.1, 0.2, 0.6):
+        _, corners = _corners(H_DOWN, (0.6, 0.04, math.pi / 2 + dyaw))
+        dut = heading_error(corners=corners, target_corners=target, size=SIZE)
+        assert abs(dut) == pytest.approx(abs(dyaw), abs=1e-9)
+
+
+@pytest.mark.parametrize("H_IW", [H_PROJECTIVE, H_DOWN])
+@pytest.mark.parametrize("dyaw", [-0.6, -0.2, 0.15, 0.5])
+def test_turn_to_zero_finds_the_heading_and_the_facing_turns(H_IW, dyaw):
+    """The turn to the goal heading undoes the yaw error (exactly from
+    above); the turn to face the goal zeroes alpha_bar (a numeric check of
+    the secant solve) in any view, a mirrored one included."""
+    y_obj = np.array([0.05, 1.0]) / math.hypot(0.05, 1.0)
+    _, target = _corners(H_IW, (0.74, 0.0, math.pi / 2))
+    H_IO, _ = _corners(H_IW, (0.6, 0.04, math.pi / 2 + dyaw))
+    kw = dict(H_IO=H_IO, target_corners=target, size=SIZE, y_obj=y_obj)
+    heading, slope = turn_to_zero(component=2, **kw)
+    if H_IW is H_DOWN:
+        assert heading == pytest.approx(-dyaw, abs=1e-6)
+    assert state_after_turn(angle=heading, **kw)[2] == pytest.approx(
+        0.0, abs=1e-6
+    )
+    facing, _ = turn_to_zero(component=1, **kw)
+    assert state_after_turn(angle=facing, **kw)[1] == pytest.approx(
+        0.0, abs=1e-6
+    )
+    # The slope's sign: phi_bar grows with the turn as it says.
+    x0 = state_after_turn(angle=0.0, **kw)
+    x1 = state_after_turn(angle=0.05, **kw)
+    assert (x1[2] - x0[2]) * slope > 0.0
+
+
+def _arms_view(yaw):
+    """A box at the campaign's typical start, seen from above, and the
+    pixels of two markers at the arms' home positions."""
+    H_IO, _ = _corners(H_DOWN, (0.58, -0.03, yaw))
+    p_arms = apply_homography(
+        H=H_DOWN, p=np.array([[0.42, 0.32], [0.42, -0.32]])
+    )
+    return H_IO, p_arms
+
+
+@pytest.mark.parametrize("sense", [1, -1])
+@pytest.mark.parametrize("dyaw_deg", [-35.0, 0.0, 30.0])
+def test_couple_is_a_pure_torque_from_faces_facing_the_arms(sense, dyaw_deg):
+    yaw = math.radians(90.0 + dyaw_deg)
+    H_IO, p_arms = _arms_view(yaw)
+    dut = couple_contacts(
+        H_IO=H_IO,
+        size=SIZE,
+        p_arms=p_arms,
+        sense=sense,
+        corner_margin=0.04,
+    )
+    assert dut is not None
+    # Equal and opposite pushes: no net force; both torques of the sense.
+    np.testing.assert_allclose(dut.inward.sum(axis=0), 0.0, atol=1e-12)
+    torques = dut.torques()
+    assert np.all(torques * sense >= 0.0)
+    assert abs(torques.sum()) == pytest.approx(0.15 - 0.04)
+    # Each point lies on a face, and each arm's face looks towards it.
+    X_WO = _pose_map(0.58, -0.03, yaw)
+    for k in range(2):
+        p, n = dut.points[k], -dut.inward[k]
+        assert np.max(np.abs(p) - 0.5 * np.asarray(SIZE)) == pytest.approx(0)
+        n_W = X_WO[:2, :2] @ n
+        centre_to_arm = np.array([0.42, (0.32, -0.32)[k]]) - X_WO[:2, 2]
+        assert n_W @ centre_to_arm > 0.0
+    # The end pusher is at the end of its face nearer the arms (the
+    # home markers' midpoint), the other at the middle of its face.
+    end = int(np.argmax(np.abs(torques)))
+
+    def middle(k):
+        n = -dut.inward[k]
+        return n * (dut.points[k] @ n)
+
+    def to_W(p):
+        return X_WO[:2, :2] @ p + X_WO[:2, 2]
+
+    arms = np.array([0.42, 0.0])
+    assert np.linalg.norm(to_W(dut.points[end]) - arms) < np.linalg.norm(
+        to_W(middle(end)) - arms
+    )
+    np.testing.assert_allclose(dut.points[1 - end], middle(1 - end))
+
+
+def test_no_couple_when_the_box_is_diagonal_to_the_arms():
+    H_IO, p_arms = _arms_view(math.radians(90.0 + 45.0))
+    dut = couple_contacts(
+        H_IO=H_IO,
+        size=SIZE,
+        p_arms=p_arms,
+        sense=1,
+        corner_margin=0.04,
+        min_alignment=math.cos(math.radians(40.0)),
+    )
+    assert dut is None

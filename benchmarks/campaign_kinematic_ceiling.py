@@ -9,7 +9,9 @@ friction, for three choices of the forward-only bound: P1's ``||r||``, the
 exact lateral lever (the shipped default), and the lateral lever with the
 pushing points held within 0.12 m of the motion axis. It counts the starts
 parked within 1 cm and 2 deg in 60 s: the ceiling of one forward-only push
-from one face, before any contact dynamics.
+from one face, before any contact dynamics. A last row turns each box in
+place first, ideally, until it faces the goal (what ``park.turn_to:
+facing_goal`` does with the arms), and then pushes with the default bound.
 """
 
 import argparse
@@ -31,11 +33,20 @@ VARIANTS = {
     "lateral lever, points within 0.12 m": dict(
         omega_lever="lateral", max_pusher_lever_m=0.12
     ),
+    "turned to face the goal, lateral lever": dict(
+        omega_lever="lateral", face_goal=True
+    ),
 }
 
 
-def parks(*, scenario, **variant) -> bool:
+def parks(*, scenario, face_goal=False, **variant) -> bool:
     park, head, box = scenario.park, scenario.stereo_head, scenario.box
+    start = list(box.start)
+    if face_goal:
+        # An ideal turn about the centre: the box's motion axis (its -y at
+        # the goal's yaw) points at the goal centre.
+        bearing = math.atan2(box.goal[1] - start[1], box.goal[0] - start[0])
+        start[2] = box.goal[2] + math.degrees(bearing)
     config = KinematicConfig(
         gains=polar_gains(park),
         camera=CameraConfig(
@@ -44,7 +55,7 @@ def parks(*, scenario, **variant) -> bool:
             roll_deg=head.roll_deg,
             focal_px=head.focal_px,
         ),
-        start_pose=list(box.start),
+        start_pose=start,
         goal_pose=list(box.goal),
         box_size_m=list(box.size[:2]),
         nominal_box_size_m=list(box.size[:2]),

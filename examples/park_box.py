@@ -8,9 +8,10 @@ the uncalibrated stereo head) and prints the scored result. With a file
 name it also writes a Meshcat recording to open in a browser.
 
 The start below is the default one, which parks (4.5 mm, 0.09 deg).
-(0.54, 0.03, 96) parks too (5.2 mm, 0.25 deg); starts that need a sharper
-turn than one forward-only push allows do not (README, "The parking
-campaign").
+(0.54, 0.03, 96) parks too (5.2 mm, 0.25 deg). A start close to the goal
+with a large heading error, such as (0.625, 0.02, 117), needs a sharper
+turn than one forward-only push allows: the arms turn the box in place
+first, then push (README, "The parking campaign").
 """
 
 import dataclasses

@@ -53,17 +53,18 @@ Phases (``Phase``):
 
 Turn first (``turn_first``): when the rollout says that the push cannot
 park the box (a start close to the goal with a large heading error has no
-forward-only path with the pushers' turning radius), or when
-``|phi_bar|`` is above ``turn_above_deg``, the arms first turn the box in
-place with a couple (``pushing.box_rotation``): each pushes the face that
+forward-only path with the pushers' turning radius), or when the turn would
+be larger than ``turn_above_deg``, the arms first turn the box in place
+with a couple (``pushing.box_rotation``) until its motion axis points at
+the goal (``alpha_bar`` = 0; ``turn_to``). Each arm pushes the face that
 looks towards it, one near the face's end nearer the arms and the other at
-the middle of its face, the two pushes equal and opposite. ``LIFT`` (not
-before the first move), ``ABOVE``, ``DOWN`` and ``CONTACT`` bring the
-fingertips to those faces, ``TURN`` carries the contact points round the
-box's centre (as seen at contact) at ``turn_rate_deg_s`` until
-``|phi_bar|`` is under ``turn_tol_deg``, and ``RETREAT`` backs them off;
-then the supervisor plans the push from the new image. P1 has no such
-move: it is ours.
+the middle of its face, the two pushes equal and opposite. ``ABOVE``,
+``DOWN`` and ``CONTACT`` bring the fingertips to those faces, ``TURN``
+carries the contact points round the box's centre (as seen at contact) at
+``turn_rate_deg_s`` until the box has turned the planned angle to within
+``turn_tol_deg``, and ``RETREAT`` backs them off; then the supervisor plans
+the push from the new image (``LIFT`` first). P1 has no such move: it is
+ours.
 
 Two pushes (``max_pushes`` 2): when the rollout says that no single push
 parks the box, the planner looks for an intermediate pose from which a
@@ -250,7 +251,11 @@ _ARM_SIZE = 20
 # face's homography at the last push update (row-major), the sideways slip
 # summed over the push (m) and the zoom that homography was seen with, the
 # corners of the current push's intermediate pose in the image (a plan of
-# two pushes), 1 while pushing towards it, the number of pushes planned.
+# two pushes), 1 while pushing towards it, the number of pushes planned,
+# the phase clock when the push (or turn) began; for the turn first: 1
+# while turning, 1 once turned, its sense (+1 / -1, object frame), phi_bar
+# at its start, the top face's homography at contact (row-major), the
+# commanded angle, the planned angle (rad) and the sign of d phi / d angle.
 _G = dict(
     phase=0,
     clock=1,
@@ -277,10 +282,10 @@ _G = dict(
     turned=54,
     turn_sense=55,
     turn_phi0=56,
-    turn_target=67,
-    turn_slope=68,
     turn_H0=slice(57, 66),
     turn_angle=66,
+    turn_target=67,
+    turn_slope=68,
 )
 _G_SIZE = 69
 
@@ -1060,8 +1065,8 @@ class PushSupervisor(LeafSystem):
         """TURN: both pushers carry their contact points round the box's
         centre as it was at contact (the top face's homography then), so
         that the two opposite pushes also hold the box in place. The
-        commanded angle grows at ``turn_rate_deg_s`` up to the heading
-        error seen at contact, and never more than ``turn_lead_deg`` ahead
+        commanded angle grows at ``turn_rate_deg_s`` up to the planned
+        turn, and never more than ``turn_lead_deg`` ahead
         of the box's measured turn; the pushers follow that angle, not
         the box, so a box that runs ahead is not chased. They press
         ``turn_press`` into the faces. The box's turn is measured by the
@@ -1136,15 +1141,11 @@ class PushSupervisor(LeafSystem):
         plan = g[_G["plan"]]
         x_obj = np.array([plan[2], -plan[1]])
         slip_speed = -config.k_slip * self._slip(context, g)
-        ramp = 1.0
-        if config.push_ramp_time > 0.0:
-            elapsed = g[_G["clock"]] - g[_G["push_t0"]]
-            ramp = min(1.0, max(0.0, elapsed / config.push_ramp_time))
         pushes = {}
         for arm in self._arms:
             a = arm_state[arm]
             side = ("left", "right")[int(a[_ARM["pusher"]])]
-            uv_dot = ramp * self._eval(context, f"tool_velocity_{side}")
+            uv_dot = self._eval(context, f"tool_velocity_{side}")
             speed = np.linalg.norm(uv_dot)
             if speed > config.max_push_speed_px:
                 uv_dot = uv_dot * config.max_push_speed_px / speed

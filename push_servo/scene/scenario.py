@@ -229,10 +229,6 @@ class ParkConfig:
     # ~0.085 keeps the two wrists (0.08 m collision spheres) apart.
     max_pusher_lever: float = 0.0
     max_push_speed_px: float = 40.0
-    # Soft start (s): over the first push_ramp_time of a push both pushers'
-    # velocities are scaled by t / push_ramp_time (v and omega together, so
-    # the path's curvature, and the unicycle path, are unchanged); 0: off.
-    push_ramp_time: float = 0.0
     standoff: float = 0.06
     clearance: float = 0.10
     approach_speed: float = 0.15
@@ -290,9 +286,10 @@ class ParkConfig:
     # (supervisor.arms_side_predicate); 0 leaves it unchecked.
     arm_max_cross: float = 0.1
     # Turn first (phase TURN, pushing.box_rotation): when the rollout says
-    # one push cannot park the box, the arms first turn it in place with a
-    # couple (pushes on the two faces that look towards them) until the
-    # image heading error is under turn_tol_deg, then plan the push.
+    # one push cannot park the box (or the turn would be larger than
+    # turn_above_deg), the arms first turn it in place with a
+    # couple (pushes on the two faces that look towards them) by the planned
+    # angle (to within turn_tol_deg), then plan the push.
     turn_first: bool = True
     # Turn until the motion axis points at the goal ("facing_goal",
     # alpha_bar = 0: one curve left for P1's law) or to the goal heading
@@ -300,8 +297,10 @@ class ParkConfig:
     turn_to: str = "facing_goal"
     turn_tol_deg: float = 3.0
     # Also turn first when the turn would be larger than this (deg; 0:
-    # only when the rollout says one push cannot park).
-    turn_above_deg: float = 0.0
+    # only when the rollout says one push cannot park). A push that has to
+    # turn the box a lot is where the inner pusher loses contact (campaign
+    # seeds 4, 10, 16 and 18 with 0).
+    turn_above_deg: float = 20.0
     # How far ahead of the box's heading the pushers carry their contact
     # points (deg), and how far into the faces they press (m).
     turn_lead_deg: float = 4.0

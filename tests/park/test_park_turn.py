@@ -41,18 +41,23 @@ def test_the_couple_turns_the_box_to_the_goal_heading_in_place():
         if Phase.TURN in seen and phase != Phase.TURN:
             break
     assert Phase.TURN in seen and phase == Phase.RETREAT
+    # The turn's goal, in the image: the motion axis points at the goal
+    # centre (alpha_bar = 0), to within turn_tol_deg (3) and the image's
+    # noise.
+    state = park.controller.GetOutputPort("polar_state").Eval(
+        controller_context
+    )
+    assert abs(math.degrees(state[1])) < 4.0
+    # Ground truth (test side): the box turned the right way, by more than
+    # 25 deg, and no further than facing the goal in the world (the image
+    # angle under the slanted view is not the world angle: here alpha_bar
+    # = 0 is reached at about 87 deg, the world facing at 80 deg); its
+    # centre stayed put and it stayed flat.
     X_WB = plant.EvalBodyPoseInWorld(plant_context, box)
     yaw = math.degrees(RollPitchYaw(X_WB.rotation()).yaw_angle())
-    # Ground truth (test side): the box has turned to face the goal (its
-    # motion axis, world -y of the box at yaw 90, points at the goal
-    # centre; within the turn tolerance, 3 deg of the image angle under
-    # the slanted view, and P1's push direction, which may lie up to
-    # atan(mu) = 6 deg off the face normal), the centre has stayed put and
-    # the box stayed flat.
     goal = scenario.box.goal
     bearing = math.degrees(math.atan2(goal[1] - start[1], goal[0] - start[0]))
-    assert abs(yaw - (goal[2] + bearing)) < 8.0
-    assert start[2] - yaw > 25.0
+    assert goal[2] + bearing - 3.0 < yaw < start[2] - 25.0
     moved = np.linalg.norm(X_WB.translation()[:2] - start[:2])
     assert moved < 0.015
     assert math.degrees(tilt) < 1.0

@@ -98,6 +98,7 @@ from push_servo.park.top_plane import (
 from push_servo.pushing.box_rotation import (
     couple_contacts,
     heading_error,
+    homography_after_zoom,
     rotated_point,
     turn_to_zero,
 )
@@ -255,7 +256,8 @@ _ARM_SIZE = 20
 # the phase clock when the push (or turn) began; for the turn first: 1
 # while turning, 1 once turned, its sense (+1 / -1, object frame), phi_bar
 # at its start, the top face's homography at contact (row-major), the
-# commanded angle, the planned angle (rad) and the sign of d phi / d angle.
+# commanded angle, the planned angle (rad), the sign of d phi / d angle
+# and the target transfer at contact (row-major; identity without one).
 _G = dict(
     phase=0,
     clock=1,
@@ -286,8 +288,9 @@ _G = dict(
     turn_angle=66,
     turn_target=67,
     turn_slope=68,
+    turn_T0=slice(69, 78),
 )
-_G_SIZE = 69
+_G_SIZE = 78
 
 
 @dc.dataclass
@@ -895,6 +898,8 @@ class PushSupervisor(LeafSystem):
                 g[_G["slip_zoom"]] = self._zoom(context)
                 g[_G["push_t0"]] = g[_G["clock"]]
                 g[_G["turn_H0"]] = g[_G["H_last"]]
+                T0 = self._transfer(context)
+                g[_G["turn_T0"]] = (np.eye(3) if T0 is None else T0).ravel()
                 g[_G["stall"]] = 0.0
                 g[_G["settle"]] = 0.0
                 continue
@@ -1104,6 +1109,12 @@ class PushSupervisor(LeafSystem):
         )
         g[_G["turn_angle"]] = angle
         H0 = g[_G["turn_H0"]].reshape(3, 3)
+        T_now = self._transfer(context)
+        if T_now is not None:
+            # The cameras may have zoomed since contact.
+            H0 = homography_after_zoom(
+                H_IO=H0, T_then=g[_G["turn_T0"]].reshape(3, 3), T_now=T_now
+            )
         press = config.fingertip_radius - config.turn_press
         for arm in self._arms:
             a = arm_state[arm]

@@ -26,6 +26,8 @@ homography ``H_IO``: no calibration.
   middle of its face, so that neither reaches far from the arms.
 - ``rotated_point``: an object point carried by a rotation of the box
   about its centre (where a pusher must be once the box has turned).
+- ``homography_after_zoom``: the contact-time homography carried through
+  a zoom of the cameras, so that the turn's path stays on the table.
 - ``turn_to_zero``: how far to turn so that the motion axis points at
   the goal (``alpha_bar`` = 0) or the box has the goal heading
   (``phi_bar`` = 0).
@@ -107,6 +109,19 @@ def turn_to_zero(*, H_IO, target_corners, size, y_obj, component, step_deg=1.0):
         f0, f1 = f1, float(state_after_turn(angle=a1, **kw)[component])
     slope = math.copysign(1.0, float(x1[2] - x0[2]))
     return a1, slope
+
+
+def homography_after_zoom(*, H_IO, T_then, T_now) -> np.ndarray:
+    """``H_IO`` seen at one zoom, re-expressed for another.
+
+    ``T_then`` and ``T_now`` map the target image's pixels into the
+    current image at the two times (``perception.fiducials``, for static
+    points of the table plane), so ``T_now T_then^-1`` carries a pixel of
+    a static point from the first image into the second.
+    """
+    return np.asarray(T_now, float) @ np.linalg.solve(
+        np.asarray(T_then, float), np.asarray(H_IO, float)
+    )
 
 
 @dc.dataclass

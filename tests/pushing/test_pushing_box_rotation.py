@@ -8,6 +8,7 @@ import pytest
 from push_servo.pushing.box_rotation import (
     couple_contacts,
     heading_error,
+    homography_after_zoom,
     rotated_point,
     state_after_turn,
     turn_to_zero,
@@ -152,3 +153,27 @@ def test_no_couple_when_the_box_is_diagonal_to_the_arms():
         min_alignment=math.cos(math.radians(40.0)),
     )
     assert dut is None
+
+
+def test_homography_after_zoom_follows_the_zoomed_camera():
+    """A zoom by k about the principal point c maps image pixels by
+    Z = [[k, 0, (1 - k) c]]; the transfers of the target image before and
+    after differ by it, and the re-expressed homography is the zoomed
+    camera's view of the same (static) box."""
+    c = np.array([320.0, 240.0])
+
+    def zoom(k):
+        return np.array(
+            [[k, 0, (1 - k) * c[0]], [0, k, (1 - k) * c[1]], [0, 0, 1.0]]
+        )
+
+    pose = (0.6, 0.04, 1.8)
+    H_IO, _ = _corners(H_PROJECTIVE, pose)
+    T_then = zoom(1.05)
+    T_now = zoom(1.2)
+    dut = homography_after_zoom(H_IO=H_IO, T_then=T_then, T_now=T_now)
+    q = canonical_corners(size=SIZE)
+    seen_now = apply_homography(
+        H=zoom(1.2 / 1.05), p=apply_homography(H=H_IO, p=q)
+    )
+    np.testing.assert_allclose(apply_homography(H=dut, p=q), seen_now)

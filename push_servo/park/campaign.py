@@ -111,6 +111,8 @@ def failure_reason(report: dict) -> str | None:
         return "the box tipped"
     if report["features_lost_s"] > 1.0:
         return "features lost"
+    if report["final_phase"] == "TURN":
+        return "turn: the box did not turn in place as commanded"
     prediction = report["plan_prediction"]
     if not prediction["converges"]:
         return "unpushable: the forward-only turn bound (predicted)"

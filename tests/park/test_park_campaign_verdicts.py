@@ -1,0 +1,57 @@
+"""failure_reason puts each failed episode in one class."""
+
+import copy
+
+import pytest
+
+from push_servo.park.campaign import failure_reason
+
+_NONE = {"max_force_N": 0.0, "samples": 0}
+_REPORT = {
+    "success": False,
+    "final_phase": "PUSH",
+    "plan_status": "planned",
+    "planned": True,
+    "contacts": {
+        "tool_box": {"max_force_N": 12.0, "samples": 900},
+        "arm_box": dict(_NONE),
+        "arm_arm": dict(_NONE),
+        "arm_table": dict(_NONE),
+    },
+    "max_box_tilt_deg": 0.01,
+    "features_lost_s": 0.0,
+    "plan_prediction": {"converges": True},
+}
+
+
+def _report(**changes):
+    report = copy.deepcopy(_REPORT)
+    for key, value in changes.items():
+        if key in report["contacts"]:
+            report["contacts"][key] = {"max_force_N": 50.0, "samples": 3}
+        else:
+            report[key] = value
+    return report
+
+
+@pytest.mark.parametrize(
+    "changes, reason",
+    [
+        (dict(success=True), None),
+        (dict(final_phase="WAIT"), "features lost"),
+        (dict(planned=False), "unpushable: no feasible"),
+        (dict(arm_arm=True), "collision: an arm touched"),
+        (dict(arm_box=True), "collision: an arm link"),
+        (dict(max_box_tilt_deg=12.0), "the box tipped"),
+        (dict(final_phase="TURN"), "turn:"),
+        (dict(plan_prediction={"converges": False}), "unpushable: the"),
+        (dict(final_phase="DONE"), "slip: parked in the image"),
+        (dict(), "slip: the box did not follow"),
+    ],
+)
+def test_each_failure_gets_its_class(changes, reason):
+    dut = failure_reason(_report(**changes))
+    if reason is None:
+        assert dut is None
+    else:
+        assert dut.startswith(reason)

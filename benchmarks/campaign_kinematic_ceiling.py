@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from push_servo.park.campaign import campaign_scenario
-from push_servo.park.supervisor import polar_gains
+from push_servo.park.phases import polar_gains
 from push_servo.pushing.kinematic import (
     CameraConfig,
     KinematicConfig,

@@ -8,7 +8,7 @@ arms' kinematics with inertial parameters off by a configurable error, the
 box's rough size, a rough guess of the head's orientation). Nothing else
 crosses the boundary; ``tests/park/test_park_boundary.py`` asserts it.
 
-Inside (design.md's data flow): BoxFeatures and ToolFeatures on both
+Inside (docs/architecture.md): BoxFeatures and ToolFeatures on both
 images -> PushSupervisor (plan, phases) with PolarController (P1 eq. 6,
 24-25, 42-44) and PusherAllocation (P1 eq. 5, 65-67) -> per arm:
 ToolPointKinematics + StereoVisualSpace (P2 sec. II, eq. 15) ->
@@ -27,11 +27,8 @@ from push_servo.control.adaptive_controller import (
     AdaptiveVisualTorqueController,
 )
 from push_servo.control.tool_kinematics import ToolPointKinematics
-from push_servo.park.supervisor import (
-    PushSupervisor,
-    SupervisorModels,
-    polar_gains,
-)
+from push_servo.park.phases import SupervisorModels, polar_gains
+from push_servo.park.supervisor import PushSupervisor
 from push_servo.perception.box_detection import (
     BoxDetectionParams,
     detect_box_top,
@@ -146,14 +143,10 @@ def BuildParkController(
     )
     polar = builder.AddSystem(
         PolarController(
-            target_corners=corners_T,
             gains=polar_gains(config),
             box_size=nominal.box_size,
-            mu=config.mu,
-            delta_gamma=np.deg2rad(config.delta_gamma_deg),
             lever=config.omega_lever,
             reference=config.reference,
-            update_period=period,
         )
     )
     builder.Connect(
@@ -221,23 +214,16 @@ def BuildParkController(
             )
         )
         builder.ConnectInput(image_ports["left"], transfer.get_input_port())
-        for system in (polar, supervisor):
-            builder.Connect(
-                transfer.GetOutputPort("H_CT"),
-                system.GetInputPort("target_transfer"),
-            )
-    # The pose the current push aims at (the goal, or the intermediate pose
-    # of a plan of two pushes).
+        builder.Connect(
+            transfer.GetOutputPort("H_CT"),
+            supervisor.GetInputPort("target_transfer"),
+        )
+    # The goal in the current image (mapped through a zoom).
     builder.Connect(
         supervisor.GetOutputPort("target_corners"),
         polar.GetInputPort("target_corners"),
     )
-    for name in (
-        "polar_state",
-        "object_velocity",
-        "pushing_points",
-        "object_frame",
-    ):
+    for name in ("polar_state", "object_velocity", "object_frame"):
         builder.Connect(
             polar.GetOutputPort(name), supervisor.GetInputPort(name)
         )
@@ -285,14 +271,14 @@ def BuildParkController(
         builder.Connect(fk.get_output_port(), stereo.GetInputPort("p_WT"))
         builder.Connect(
             tools["left"].GetOutputPort(f"{n}_marker"),
-            supervisor.GetInputPort(f"marker_pixel_{n}"),
+            supervisor.GetInputPort(f"{n}_marker_pixel"),
         )
         builder.Connect(
             marker_valid.get_output_port(),
-            supervisor.GetInputPort(f"marker_valid_{n}"),
+            supervisor.GetInputPort(f"{n}_marker_valid"),
         )
         builder.Connect(
-            stereo.GetOutputPort("p_ClT"), supervisor.GetInputPort(f"p_ClT_{n}")
+            stereo.GetOutputPort("p_ClT"), supervisor.GetInputPort(f"{n}_p_ClT")
         )
         servo_valid = builder.AddSystem(AllValid(num_inputs=2))
         servo_valid.set_name(f"{n}_servo_enable")
@@ -300,7 +286,7 @@ def BuildParkController(
             stereo.GetOutputPort("valid"), servo_valid.get_input_port(0)
         )
         builder.Connect(
-            supervisor.GetOutputPort(f"enable_{n}"),
+            supervisor.GetOutputPort(f"{n}_enable"),
             servo_valid.get_input_port(1),
         )
         controller = builder.AddSystem(
@@ -326,11 +312,11 @@ def BuildParkController(
             stereo.GetOutputPort("J_img"), controller.GetInputPort("J_img")
         )
         builder.Connect(
-            supervisor.GetOutputPort(f"X_sd_{n}"),
+            supervisor.GetOutputPort(f"{n}_X_sd"),
             controller.GetInputPort("X_sd"),
         )
         builder.Connect(
-            supervisor.GetOutputPort(f"Xdot_sd_{n}"),
+            supervisor.GetOutputPort(f"{n}_Xdot_sd"),
             controller.GetInputPort("Xdot_sd"),
         )
         builder.ExportOutput(controller.GetOutputPort("tau"), f"{n}_torque")
@@ -338,7 +324,7 @@ def BuildParkController(
             tools["left"].GetOutputPort(f"{n}_marker"), f"{n}_marker"
         )
         builder.ExportOutput(stereo.GetOutputPort("X_s"), f"{n}_X_s")
-        builder.ExportOutput(supervisor.GetOutputPort(f"X_sd_{n}"), f"{n}_X_sd")
+        builder.ExportOutput(supervisor.GetOutputPort(f"{n}_X_sd"), f"{n}_X_sd")
         builder.ExportOutput(stereo.GetOutputPort("R_ClW"), f"{n}_R_ClB")
 
     builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
@@ -346,7 +332,6 @@ def BuildParkController(
         builder.ExportOutput(polar.GetOutputPort(name), name)
     builder.ExportOutput(supervisor.GetOutputPort("plan"), "plan")
     builder.ExportOutput(supervisor.GetOutputPort("prediction"), "prediction")
-    builder.ExportOutput(supervisor.GetOutputPort("pushes"), "pushes")
     builder.ExportOutput(box["left"].GetOutputPort("corners"), "box_corners")
     diagram = builder.Build()
     diagram.set_name("park_controller")

@@ -46,10 +46,7 @@ def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
     goal = dc.replace(
         scenario,
         box=dc.replace(scenario.box, start=list(scenario.box.goal)),
-        park=dc.replace(
-            scenario.park,
-            occluder=dc.replace(scenario.park.occluder, start=0, stop=0),
-        ),
+        occluder=dc.replace(scenario.occluder, start=0, stop=0),
     )
     built = BuildSceneDiagram(scenario=goal)
     context = built.diagram.CreateDefaultContext()

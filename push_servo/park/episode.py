@@ -1,7 +1,7 @@
 """One parking episode: build, simulate until done, score (ground truth).
 
 ``run_park_episode`` is what ``push-servo park`` and the campaign
-(``benchmarks/park_campaign.py``) run. The report reads ground truth (the
+(``push_servo.park.campaign``) run. The report reads ground truth (the
 box's pose, the plant's contacts) for scoring only; nothing of it reaches
 the controller.
 """
@@ -21,7 +21,8 @@ from push_servo.park.diagram import (
     ParkDiagram,
     box_pose_errors,
 )
-from push_servo.park.supervisor import Phase
+from push_servo.park.phases import Phase
+from push_servo.pushing.plan import PushPlan, plan_status
 from push_servo.scene.scenario import Scenario
 from push_servo.simulate import (
     advance_with_progress,
@@ -105,7 +106,7 @@ def _lost_time(built: ParkDiagram, context) -> float:
     """Seconds after the plan during which the box was not seen."""
     log = built.logs["polar_state"].FindLog(context).data()
     plan = built.logs["plan"].FindLog(context).data()
-    planned = plan[0] != 0.0
+    planned = np.array([plan_status(p) != "not seen" for p in plan.T], bool)
     lost = planned & ~np.isfinite(log[0])
     return float(np.count_nonzero(lost) * LOG_PERIOD)
 
@@ -126,7 +127,9 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
         scenario=scenario,
     )
     phase = Phase(int(out("phase")[0]))
-    polar, plan, prediction = out("polar_state"), out("plan"), out("prediction")
+    polar, prediction = out("polar_state"), out("prediction")
+    plan = PushPlan.from_vector(out("plan"))
+    nan2 = [math.nan, math.nan]
     sim_time = context.get_time()
     monitor = built.contact_monitor
     contacts = contact_summary(
@@ -142,22 +145,20 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
         "max_box_tilt_deg": max_tilt,
         "time_to_converge_s": sim_time if phase == Phase.DONE else None,
         "phase_times_s": phase_times,
-        "planned": bool(plan[0] == 1.0),
+        "planned": plan is not None,
         # "planned", "refused" (no feasible push) or "not seen" (the box or
         # a marker never in both images).
-        "plan_status": {1.0: "planned", -1.0: "refused"}.get(
-            float(plan[0]), "not seen"
+        "plan_status": plan_status(out("plan")),
+        "push_direction_obj": nan2 if plan is None else plan.y_obj.tolist(),
+        "pushing_points_obj_m": (
+            2 * nan2 if plan is None else plan.p_obj.ravel().tolist()
         ),
-        "push_direction_obj": [float(plan[1]), float(plan[2])],
-        "pushing_points_obj_m": [float(v) for v in plan[3:7]],
         "plan_prediction": {
             "converges": bool(prediction[0] > 0.5),
             "position_error_m": float(prediction[1]),
             "yaw_error_deg": float(prediction[2]),
             "time_s": float(prediction[3]),
         },
-        # Pushes planned: 2 when the box went to an intermediate pose first.
-        "pushes": int(out("pushes")[0]),
         "features_lost_s": _lost_time(built, context),
         "contacts": contacts,
         "final_phase": phase.name,

@@ -85,3 +85,24 @@ def lift_velocity(
         lift_pixel(rig=rig, plane=plane, uv=uv + h * uv_dot, height=height)
         - lift_pixel(rig=rig, plane=plane, uv=uv - h * uv_dot, height=height)
     ) / (2 * h)
+
+
+def zoom_depth_scale(*, k: float) -> np.ndarray:
+    """How a zoom of both cameras by ``k`` moves nominal 3-D points.
+
+    The nominal stereo model triangulates with fixed focal lengths: when
+    both cameras zoom by ``k`` the disparities grow by ``k``, so every
+    reconstructed point keeps its ``x, y`` and has its depth divided by
+    ``k``, in the left camera's frame (the principal point stays). The
+    returned ``S`` multiplies points elementwise.
+    """
+    return np.array([1.0, 1.0, 1.0 / k])
+
+
+def plane_after_zoom(*, plane: Plane, k: float) -> Plane:
+    """The plane whose points are ``S p`` (``zoom_depth_scale``) for the
+    points ``p`` of ``plane``: ``n . p = d`` with ``p = S^-1 p'``, so the
+    normal becomes ``S^-1 n`` (normalised)."""
+    n = plane.n / zoom_depth_scale(k=k)
+    norm = np.linalg.norm(n)
+    return Plane(n=n / norm, d=plane.d / norm)

@@ -22,8 +22,8 @@ homography ``H_IO``: no calibration.
   turn the box the same way (the torque of an inward push at face
   coordinate ``s`` along the face tangent is ``s`` times the force). The
   arm whose face end nearest the arms gives that sense pushes near that
-  end (``rear_offset``); the other pushes at ``front_offset`` from the
-  middle of its face, so that neither reaches far from the arms.
+  end (``corner_margin`` from it); the other pushes at the middle of its
+  face, so that neither reaches far from the arms.
 - ``rotated_point``: an object point carried by a rotation of the box
   about its centre (where a pusher must be once the box has turned).
 - ``homography_after_zoom``: the contact-time homography carried through
@@ -146,7 +146,6 @@ def couple_contacts(
     p_arms,
     sense: int,
     corner_margin: float,
-    front_offset: float = 0.0,
     min_alignment: float = math.cos(math.radians(50.0)),
 ) -> CoupleContacts | None:
     """The two faces and points of a couple of ``sense`` (see module note).
@@ -157,8 +156,6 @@ def couple_contacts(
         p_arms: ``(2, 2)`` image pixels of the two arms' markers.
         sense: +1 or -1 (object-frame counter-clockwise positive).
         corner_margin: distance (m) of the end point from the face's end.
-        front_offset: distance (m) of the other point from the middle of
-            its face, towards its far end.
         min_alignment: the smallest |cos| between the chosen box axis and
             the marker line in the image; below it (the box turned ~45 deg
             to the arms) no pair of faces looks at the two arms: None.
@@ -194,10 +191,8 @@ def couple_contacts(
     for n in normals:
         t = np.array([-n[1], n[0]])  # torque of an inward push at s t: s
         rear = math.copysign(1.0, float(t @ arms_obj))
-        if rear == sense:
-            s = sense * (along - corner_margin)
-        else:
-            s = sense * front_offset
+        # The end pusher near its face's end, the other at its middle.
+        s = sense * (along - corner_margin) if rear == sense else 0.0
         points.append(reach * n + s * t)
         inward.append(-n)
     return CoupleContacts(

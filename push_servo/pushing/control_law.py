@@ -188,19 +188,20 @@ def check_reference(reference: str) -> str:
     return reference
 
 
-def reference_point(*, plan, reference: str) -> np.ndarray:
+def reference_point(*, pushing_obj, reference: str) -> np.ndarray:
     """The object-fixed point P1's unicycle model moves (object coords).
 
     ``"centre"``: the box centre ``G`` (P1). ``"pushers"``: the midpoint of
-    the two pushing points of ``plan = [status, y (2), P_L (2), P_R (2)]``.
-    Two pushers that only push along ``y`` drive the box like the two
-    wheels of a differential drive: the point midway between them moves
-    along ``y`` and the box turns about it, so with this reference the
-    unicycle model of eq. (7) holds for the real contact, while with ``G``
-    it needs the pushers to slide sideways along the face (eq. 5).
+    the two pushing points ``pushing_obj`` (``(2, 2)``, a
+    ``PushPlan.p_obj``). Two pushers that only push along ``y`` drive the
+    box like the two wheels of a differential drive: the point midway
+    between them moves along ``y`` and the box turns about it, so with
+    this reference the unicycle model of eq. (7) holds for the real
+    contact, while with ``G`` it needs the pushers to slide sideways along
+    the face (eq. 5).
     """
     if reference == "pushers":
-        pts = np.asarray(plan[3:7], float).reshape(2, 2)
+        pts = np.asarray(pushing_obj, float).reshape(2, 2)
         if np.all(np.isfinite(pts)):
             return pts.mean(axis=0)
     return np.zeros(2)

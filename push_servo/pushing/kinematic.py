@@ -363,10 +363,7 @@ def simulate_loop(
     y_true = normalize(v=y_obj * to_true)
     pushing_true = pushing_obj * to_true
     H_T = object_homography(corners=target_corners, size=size_nom)
-    q = reference_point(
-        plan=np.concatenate([[1.0], y_obj, np.ravel(pushing_obj)]),
-        reference=config.reference,
-    )
+    q = reference_point(pushing_obj=pushing_obj, reference=config.reference)
     G_star, y_star = object_frame_in_image(H_IO=H_T, y_obj=y_obj, origin=q)
     y_star_W = _rot(goal[2]) @ y_true
     stop_phi = math.radians(config.stop_phi_deg)

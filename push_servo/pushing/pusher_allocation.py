@@ -10,6 +10,7 @@ from push_servo.pushing.allocation import (
     tool_velocity,
 )
 from push_servo.pushing.control_law import check_reference, reference_point
+from push_servo.pushing.plan import PLAN_SIZE, PushPlan
 from push_servo.pushing.polar_state import object_homography
 
 
@@ -62,8 +63,8 @@ class PusherAllocation(LeafSystem):
             x_F, y_F: the tool-tip frame axes in the image.
             box_size: if given, eq. (5) is applied in the object's metric
                 top-face coordinates (``rigid_pushing_point_velocity``),
-                with two more inputs: ``box_corners`` (8) and ``plan`` (7,
-                as ``PolarController``'s).
+                with two more inputs: ``box_corners`` (8) and ``plan`` (a
+                ``PushPlan`` vector, ``pushing.plan``).
             tracking_deadband: with ``box_size``, eq. (65) ignores lateral
                 offsets below this (m).
             reference: with ``box_size``, the point that moves along ``y``
@@ -90,7 +91,7 @@ class PusherAllocation(LeafSystem):
             )
         }
         if self._box_size is not None:
-            for name, size in (("box_corners", 8), ("plan", 7)):
+            for name, size in (("box_corners", 8), ("plan", PLAN_SIZE)):
                 self._ports[name] = self.DeclareVectorInputPort(name, size)
         inputs = {self.all_input_ports_ticket()}
         self.DeclareVectorOutputPort(
@@ -135,8 +136,13 @@ class PusherAllocation(LeafSystem):
                 out.v_tool_left if side == 0 else out.v_tool_right
             )
             return
-        plan = values["plan"]
-        p_ref = reference_point(plan=plan, reference=self._reference)
+        plan = PushPlan.from_vector(values["plan"])
+        if plan is None:
+            output.SetFromVector(np.zeros(2))
+            return
+        p_ref = reference_point(
+            pushing_obj=plan.p_obj, reference=self._reference
+        )
         H_IO = object_homography(
             corners=values["box_corners"], size=self._box_size
         )
@@ -144,14 +150,14 @@ class PusherAllocation(LeafSystem):
             v=vel[0],
             omega=vel[1],
             H_IO=H_IO,
-            y_obj=plan[1:3],
-            p_obj=plan[3 + 2 * side : 5 + 2 * side],
+            y_obj=plan.y_obj,
+            p_obj=plan.p_obj[side],
             p_ref=p_ref,
         )
         v_track = rigid_tracking_velocity(
             H_IO=H_IO,
-            y_obj=plan[1:3],
-            p_obj=plan[3 + 2 * side : 5 + 2 * side],
+            y_obj=plan.y_obj,
+            p_obj=plan.p_obj[side],
             p_tool=values["tool_left" if side == 0 else "tool_right"],
             k_e=self._k_e,
             deadband=self._deadband,

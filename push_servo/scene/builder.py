@@ -179,7 +179,7 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
         config=scenario.stereo_head,
         cameras_enabled=scenario.cameras_enabled,
     )
-    occluder = scenario.park.occluder
+    occluder = scenario.occluder
     if occluder.stop > occluder.start:
         panel = builder.AddSystem(
             Occluder(scene_graph=scene_graph, config=occluder)

@@ -224,10 +224,6 @@ class ParkConfig:
     # own, or stalled).
     mu: float = 0.1
     delta_gamma_deg: float = 10.0
-    # The pushing points' largest lever arm about the motion axis (m; 0:
-    # none): the box's tightest forward-only turn has this radius. At least
-    # ~0.085 keeps the two wrists (0.08 m collision spheres) apart.
-    max_pusher_lever: float = 0.0
     max_push_speed_px: float = 40.0
     standoff: float = 0.06
     clearance: float = 0.10
@@ -236,7 +232,6 @@ class ParkConfig:
     preload: float = 0.003
     max_lead: float = 0.01
     max_side_lead: float = 0.03
-    equal_leads: bool = True
     # Turn tracking: the commanded image heading advances by the law's
     # curvature omega / v times the box's measured forward progress; a lag
     # e (rad) of the box behind it advances each pusher by k_turn e r_x (its
@@ -254,9 +249,6 @@ class ParkConfig:
     # midpoint of the two pushing points, which two pushers drive like a
     # differential drive; see control_law.reference_point).
     reference: str = "centre"
-    # Plan with a rollout of the law (push_prediction): the cheapest
-    # direction predicted to converge.
-    predict: bool = True
     fingertip_radius: float = 0.02
     rho_tol_px: float = 2.0
     phi_tol_deg: float = 1.0
@@ -264,26 +256,19 @@ class ParkConfig:
     # Give up (retreat, FAILED) when neither rho nor phi improves for this
     # long (s): the forward-only law has no room left.
     stall_time: float = 8.0
+    # Progress, for the stall monitor: rho falling by this much (px) or
+    # |phi| by this much (deg).
+    stall_rho_px: float = 0.5
+    stall_phi_deg: float = 0.2
     # Give up (FAILED) if the box and both markers are not all seen by then
     # (s of simulated time).
     wait_timeout: float = 5.0
     max_time: float = 45.0
-    # Pushes per episode. With 2, a start that one push cannot park (by the
-    # planner's rollout) is taken to an intermediate pose first
-    # (pushing.push_plan), where the push counts as done within the
-    # intermediate tolerances; the arms then retreat and push again. Off by
-    # default: the plans park the box in the kinematic loop, but each one
-    # found for the campaign's starts sends an arm across the other's side
-    # (arm_max_cross rejects them all; without it the arms collided). See
-    # README, campaign.
-    max_pushes: int = 1
-    intermediate_rho_tol_px: float = 8.0
-    intermediate_phi_tol_deg: float = 4.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0
     # How far (in units of the image distance between the two markers) the
     # pushing points may both lie beyond the midpoint on one arm's side
-    # (supervisor.arms_side_predicate); 0 leaves it unchecked.
+    # (park.planner.arms_side_predicate); 0 leaves it unchecked.
     arm_max_cross: float = 0.1
     # Turn first (phase TURN, pushing.box_rotation): when the rollout says
     # one push cannot park the box (or the turn would be larger than
@@ -298,8 +283,8 @@ class ParkConfig:
     turn_tol_deg: float = 3.0
     # Also turn first when the turn would be larger than this (deg; 0:
     # only when the rollout says one push cannot park). A push that has to
-    # turn the box a lot is where the inner pusher loses contact (campaign
-    # seeds 4, 10, 16 and 18 with 0).
+    # turn the box a lot is where the inner pusher loses contact (README,
+    # the parking campaign).
     turn_above_deg: float = 20.0
     # How far ahead of the box's heading the pushers carry their contact
     # points (deg), and how far into the faces they press (m).
@@ -307,11 +292,14 @@ class ParkConfig:
     turn_press: float = 0.002
     # The commanded turn's rate (deg/s).
     turn_rate_deg_s: float = 8.0
-    # The end pusher's distance from its face's end, and the other's from
-    # the middle of its face (m).
+    # The end pusher's distance from its face's end (m); the other pushes
+    # at the middle of its face.
     turn_corner_margin: float = 0.04
-    turn_front_offset: float = 0.0
-    occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)
+    # A straight move (LIFT, ABOVE, DOWN, CONTACT, RETREAT) takes at least
+    # min_segment_time (s); the next starts segment_settle_time (s) after
+    # it ends, so that the arms have caught up.
+    min_segment_time: float = 0.5
+    segment_settle_time: float = 0.3
 
 
 @dc.dataclass
@@ -329,6 +317,8 @@ class Scenario:
     # Four cyan discs on the table (models/fiducials): static image points
     # from which the controller measures a zoom (TargetTransfer).
     fiducials: bool = False
+    # A panel that hides the scene from the head for a while.
+    occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)
     recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     track: TrackConfig = dc.field(default_factory=TrackConfig)

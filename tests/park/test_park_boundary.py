@@ -5,7 +5,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from push_servo.park.diagram import BuildParkDiagram
-from push_servo.park.supervisor import Phase
+from push_servo.park.phases import Phase
 from push_servo.scene.scenario import Scenario
 
 

@@ -10,8 +10,8 @@ from pydrake.systems.analysis import Simulator
 
 from push_servo.park.contact_monitor import contact_summary
 from push_servo.park.diagram import BuildParkDiagram, box_pose_errors
+from push_servo.park.phases import Phase
 from push_servo.park.plots import write_park_plots
-from push_servo.park.supervisor import Phase
 from push_servo.scene.scenario import Scenario
 
 

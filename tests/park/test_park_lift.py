@@ -1,10 +1,12 @@
 """A push after the first starts by lifting both fingertips straight up."""
 
+import dataclasses as dc
+
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from push_servo.park.diagram import BuildParkDiagram
-from push_servo.park.supervisor import _G, Phase
+from push_servo.park.phases import Phase
 from push_servo.scene.scenario import Scenario
 
 
@@ -30,10 +32,8 @@ def test_a_later_push_lifts_the_tips_straight_up_first():
     dut = park.controller.GetSubsystemByName("push_supervisor")
     dut_context = dut.GetMyMutableContextFromRoot(context)
     # As if one push had ended: back to WAIT with one push counted.
-    g = dut_context.get_discrete_state(0).get_value().copy()
-    g[_G["phase"]] = float(Phase.WAIT)
-    g[_G["pushes"]] = 1.0
-    dut_context.SetDiscreteState(0, g)
+    state = dut.get_state(dut_context)
+    dut.set_state(dut_context, dc.replace(state, phase=Phase.WAIT, pushes=1))
     start = _tips(park, context)
     simulator.AdvanceTo(0.3)
     assert Phase(int(dut.GetOutputPort("phase").Eval(dut_context)[0])) == (

@@ -9,7 +9,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from push_servo.park.diagram import BuildParkDiagram, box_pose_errors
-from push_servo.park.supervisor import Phase
+from push_servo.park.phases import Phase
 from push_servo.scene.scenario import load_scenario
 
 HIDDEN = (12.0, 14.0)
@@ -19,8 +19,8 @@ HIDDEN = (12.0, 14.0)
 def episode():
     scenario = load_scenario(
         overrides=[
-            f"park.occluder.start={HIDDEN[0]}",
-            f"park.occluder.stop={HIDDEN[1]}",
+            f"occluder.start={HIDDEN[0]}",
+            f"occluder.stop={HIDDEN[1]}",
         ]
     )
     built = BuildParkDiagram(scenario=scenario)

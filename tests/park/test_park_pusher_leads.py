@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from push_servo.park.supervisor import pusher_leads
+from push_servo.park.push_phase import pusher_leads
 
 R_X = [0.14, -0.14]
 

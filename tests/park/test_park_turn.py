@@ -8,7 +8,7 @@ from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
 from push_servo.park.diagram import BuildParkDiagram
-from push_servo.park.supervisor import Phase
+from push_servo.park.phases import Phase
 from push_servo.scene.scenario import Scenario
 
 

@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
 
 from push_servo.pushing.camera_model import PinholeCamera, look_at_rotation
 from push_servo.pushing.control_law import PolarGains, saturated_control
+from push_servo.pushing.plan import PushPlan, no_plan
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.polar_state import (
     apply_homography,
@@ -38,6 +38,32 @@ TARGET = _corners(np.array([0.6, 0.0, 0.0]))
 START = _corners(np.array([0.4, 0.3, 0.6]))
 
 
+def _plan(corners, target=TARGET):
+    """The planner's push for ``corners`` (P1 sec. 4-5)."""
+    return choose_push_direction(
+        corners=corners, target_corners=target, gains=GAINS, size=SIZE, mu=0.5
+    )
+
+
+def _dut(*, plan, corners=START, valid=True):
+    """A PolarController with its inputs fixed: the plan (a PushPlan, a
+    plan vector, or the choice of ``choose_push_direction``)."""
+    dut = PolarController(gains=GAINS, box_size=SIZE)
+    context = dut.CreateDefaultContext()
+    if hasattr(plan, "pushing"):
+        plan = PushPlan(
+            y_obj=plan.y_obj,
+            p_obj=np.stack([plan.pushing.p_left, plan.pushing.p_right]),
+        )
+    if isinstance(plan, PushPlan):
+        plan = plan.to_vector()
+    dut.GetInputPort("box_corners").FixValue(context, corners.ravel())
+    dut.GetInputPort("box_valid").FixValue(context, [1.0 if valid else 0.0])
+    dut.GetInputPort("plan").FixValue(context, plan)
+    dut.GetInputPort("target_corners").FixValue(context, TARGET.ravel())
+    return dut, context
+
+
 def _expected(corners, plan):
     x_bar = polar_state_from_corners(
         corners=corners, target_corners=TARGET, y_obj=plan.y_obj, size=SIZE
@@ -53,16 +79,9 @@ def _expected(corners, plan):
 
 
 def test_outputs_match_plain_functions():
-    dut = PolarController(
-        target_corners=TARGET, gains=GAINS, box_size=SIZE, mu=0.5
-    )
-    dut.set_name("polar_controller")
-    context = dut.CreateDefaultContext()
-    dut.get_input_port(0).FixValue(context, START.ravel())
-    dut.GetInputPort("box_valid").FixValue(context, [1.0])
-    plan = choose_push_direction(
-        corners=START, target_corners=TARGET, gains=GAINS, size=SIZE, mu=0.5
-    )
+    plan = _plan(START)
+    dut, context = _dut(plan=plan)
+    assert dut.get_name() == "polar_controller"
     x_bar, vel, pts = _expected(START, plan)
     np.testing.assert_allclose(
         dut.GetOutputPort("polar_state").Eval(context), x_bar, atol=1e-12
@@ -78,43 +97,31 @@ def test_outputs_match_plain_functions():
     assert dut.GetOutputPort("object_velocity").Eval(context)[0] > 0
 
 
-def test_plan_is_latched_on_the_first_valid_sample():
-    dut = PolarController(
-        target_corners=TARGET, gains=GAINS, box_size=SIZE, mu=0.5
-    )
-    context = dut.CreateDefaultContext()
-    dut.GetInputPort("box_corners").FixValue(context, START.ravel())
-    dut.GetInputPort("box_valid").FixValue(context, [1.0])
-    simulator = Simulator(dut, context)
-    simulator.AdvanceTo(0.05)
-    plan = context.get_discrete_state(0).get_value().copy()
-    assert plan[0] == 1.0
-    # A new sample is evaluated with the latched direction, not a new one.
+def test_the_plan_moves_with_the_box():
+    """The plan is object-fixed: a new sample is evaluated with the same
+    direction, not a new one."""
+    plan = _plan(START)
     moved = _corners(np.array([0.5, 0.1, 0.2]))
-    dut.GetInputPort("box_corners").FixValue(context, moved.ravel())
-    simulator.AdvanceTo(0.2)
-    np.testing.assert_array_equal(
-        context.get_discrete_state(0).get_value(), plan
-    )
+    dut, context = _dut(plan=plan, corners=moved)
     x_expected = polar_state_from_corners(
-        corners=moved, target_corners=TARGET, y_obj=plan[1:3], size=SIZE
+        corners=moved, target_corners=TARGET, y_obj=plan.y_obj, size=SIZE
     )
     np.testing.assert_allclose(
         dut.GetOutputPort("polar_state").Eval(context), x_expected, atol=1e-12
     )
 
 
-def test_invalid_corners_hold_still_and_fixed_direction():
-    dut = PolarController(
-        target_corners=TARGET,
-        gains=GAINS,
-        box_size=SIZE,
-        mu=0.5,
-        y_obj=[0.0, -1.0],
+def test_no_plan_holds_still():
+    dut, context = _dut(plan=no_plan())
+    np.testing.assert_array_equal(
+        dut.GetOutputPort("object_velocity").Eval(context), [0.0, 0.0]
     )
-    context = dut.CreateDefaultContext()
-    dut.GetInputPort("box_corners").FixValue(context, START.ravel())
-    dut.GetInputPort("box_valid").FixValue(context, [0.0])
+    assert np.isnan(dut.GetOutputPort("polar_state").Eval(context)).all()
+
+
+def test_invalid_corners_hold_still_and_fixed_direction():
+    plan = PushPlan(y_obj=np.array([0.0, -1.0]), p_obj=np.full((2, 2), np.nan))
+    dut, context = _dut(plan=plan, valid=False)
     np.testing.assert_array_equal(
         dut.GetOutputPort("object_velocity").Eval(context), [0.0, 0.0]
     )
@@ -131,11 +138,7 @@ def test_pusher_allocation_matches_plain_functions():
     from push_servo.pushing.allocation import allocate
     from push_servo.pushing.pusher_allocation import PusherAllocation
 
-    ctrl = PolarController(
-        target_corners=TARGET, gains=GAINS, box_size=SIZE, mu=0.5
-    )
-    c_ctx = ctrl.CreateDefaultContext()
-    ctrl.GetInputPort("box_corners").FixValue(c_ctx, START.ravel())
+    ctrl, c_ctx = _dut(plan=_plan(START))
     vel = ctrl.GetOutputPort("object_velocity").Eval(c_ctx)
     frame = ctrl.GetOutputPort("object_frame").Eval(c_ctx)
     pts = ctrl.GetOutputPort("pushing_points").Eval(c_ctx)

@@ -1,0 +1,228 @@
+"""The steps of the moves around a push: plan (WAIT), approach, retreat.
+
+- ``wait_step`` (WAIT): plans from the current image (``park.planner``),
+  fits the top plane and starts the first move: ``LIFT`` (straight up by
+  ``clearance``) after a push or a turn, when the fingertips stand beside
+  the box at push height, else ``ABOVE``.
+- ``move_step`` (LIFT, ABOVE, DOWN, CONTACT): once every arm's segment has
+  ended (and settled for ``segment_settle_time``), starts the next one:
+  to ``clearance`` above and ``standoff`` behind the contact point, down
+  to the top plane, then forward until the fingertip touches the face
+  (the marker at the contact point, less the fingertip radius, plus a
+  ``preload``); at contact it hands over to ``TURN`` or ``PUSH``.
+- ``start_retreat`` and ``retreat_step`` (RETREAT): straight back from the
+  faces at push height, then ``DONE`` (``FAILED`` after a stall), or
+  ``WAIT`` to plan the push after a turn.
+
+Each step is pure: it returns a new state and the next phase.
+"""
+
+import numpy as np
+
+from push_servo.park.motion import (
+    behind_contact,
+    segments_done,
+    start_segment,
+    waypoint,
+)
+from push_servo.park.phases import (
+    Frame,
+    Phase,
+    Setup,
+    SupervisorState,
+    target_in_view,
+)
+from push_servo.park.planner import Refused, plan
+from push_servo.park.top_plane import Plane, fit_top_plane
+from push_servo.pushing.plan import refused_plan
+
+
+def plane_of(state: SupervisorState) -> Plane:
+    return Plane(n=state.plane_n, d=state.plane_d)
+
+
+def _move(state, arm, *, frame, setup, behind, height, speed, start=None):
+    """Starts ``arm``'s segment to the point ``behind`` its contact point,
+    ``height`` above the top plane."""
+    end, _ = waypoint(
+        frame=frame,
+        rig=setup.models.rig,
+        plane=plane_of(state),
+        q_obj=behind_contact(arm, behind=behind),
+        height=height,
+    )
+    start_segment(
+        arm,
+        start=arm.p1 if start is None else start,
+        end=end,
+        clock=state.clock,
+        speed=speed,
+        min_time=setup.config.min_segment_time,
+    )
+
+
+def wait_step(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> tuple[SupervisorState, Phase]:
+    """WAIT: plan, fit the top plane and start the first move."""
+    state = state.copy()
+    models, config = setup.models, setup.config
+    move = plan(
+        corners=frame.corners_left,
+        H_IO=frame.H_IO,
+        target_corners=target_in_view(models=models, transfer=frame.transfer),
+        p_arms=frame.markers,
+        size=models.box_size,
+        gains=setup.gains,
+        config=config,
+        may_turn=not state.turned and state.pushes == 0,
+    )
+    if isinstance(move, Refused):
+        state.plan = refused_plan()
+        return state, Phase.FAILED
+    state.prediction = move.prediction
+    if move.turn is None:
+        state.pushes += 1
+    state.plan = move.push.to_vector()
+    plane, _ = fit_top_plane(
+        rig=models.rig,
+        corners_left=frame.corners_left,
+        corners_right=frame.corners_right,
+    )
+    state.plane_n, state.plane_d = plane.n, plane.d
+    state.plane_scale = frame.zoom
+    for arm, pusher in zip(state.arms, move.pushers, strict=True):
+        arm.pusher = pusher
+        arm.point = move.push.p_obj[pusher].copy()
+        arm.inward = move.push.y_obj.copy()
+    if move.turn is not None:
+        state.turning = True
+        state.turn_phi0 = np.nan
+        state.turn_angle = 0.0
+        state.turn_sense = move.turn.sense
+        state.turn_target = move.turn.angle
+        state.turn_slope = move.turn.slope
+        for i, arm in enumerate(state.arms):
+            arm.point = move.turn.points[i].copy()
+            arm.inward = move.turn.inward[i].copy()
+    lift = state.pushes > 1 or state.turned
+    for i, arm in enumerate(state.arms):
+        start = frame.p_ClT[i]
+        if lift:
+            start_segment(
+                arm,
+                start=start,
+                end=start + config.clearance * plane.n,
+                clock=state.clock,
+                speed=config.approach_speed,
+                min_time=config.min_segment_time,
+            )
+        else:
+            _move(
+                state,
+                arm,
+                frame=frame,
+                setup=setup,
+                behind=config.fingertip_radius + config.standoff,
+                height=config.clearance,
+                speed=config.approach_speed,
+                start=start,
+            )
+    return state, Phase.LIFT if lift else Phase.ABOVE
+
+
+def _begin_contact(frame: Frame, state: SupervisorState) -> None:
+    """At contact: the desired points start where the segments ended, and
+    the push's (or the turn's) feedback starts from this frame."""
+    for arm in state.arms:
+        arm.pd = arm.p1.copy()
+        arm.vd = np.zeros(3)
+        arm.turn_lead = 0.0
+    state.theta_ref = frame.heading()
+    state.G_last = frame.object_frame[0:2].copy()
+    state.H_last = frame.H_IO.copy()
+    state.slip = 0.0
+    state.slip_zoom = frame.zoom
+    state.turn_H0 = frame.H_IO.copy()
+    state.turn_T0 = np.eye(3) if frame.transfer is None else frame.transfer
+    state.reset_stall()
+    state.settle = 0.0
+
+
+def move_step(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> tuple[SupervisorState, Phase]:
+    """LIFT, ABOVE, DOWN, CONTACT: the next segment once all have ended."""
+    config = setup.config
+    if not segments_done(state, margin=config.segment_settle_time):
+        return state, state.phase
+    state = state.copy()
+    phase = state.phase
+    if phase == Phase.CONTACT:
+        _begin_contact(frame, state)
+        return state, Phase.TURN if state.turning else Phase.PUSH
+    standoff = config.fingertip_radius + config.standoff
+    behind, height, speed, after = {
+        Phase.LIFT: (
+            standoff,
+            config.clearance,
+            config.approach_speed,
+            Phase.ABOVE,
+        ),
+        Phase.ABOVE: (standoff, 0.0, config.approach_speed, Phase.DOWN),
+        Phase.DOWN: (
+            config.fingertip_radius - config.preload,
+            0.0,
+            config.contact_speed,
+            Phase.CONTACT,
+        ),
+    }[phase]
+    for arm in state.arms:
+        _move(
+            state,
+            arm,
+            frame=frame,
+            setup=setup,
+            behind=behind,
+            height=height,
+            speed=speed,
+        )
+    return state, after
+
+
+def start_retreat(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> tuple[SupervisorState, Phase]:
+    """Starts the markers' way straight back from the faces, at push
+    height (rising while a fingertip still touches the face drags the
+    box)."""
+    config = setup.config
+    for arm in state.arms:
+        _move(
+            state,
+            arm,
+            frame=frame,
+            setup=setup,
+            behind=config.fingertip_radius + config.retreat,
+            height=0.0,
+            speed=config.approach_speed,
+            start=arm.pd,
+        )
+    return state, Phase.RETREAT
+
+
+def retreat_step(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> tuple[SupervisorState, Phase]:
+    """RETREAT: once back, DONE (FAILED after a stalled push), or WAIT to
+    plan the push after a turn."""
+    if not segments_done(state, margin=0.0):
+        return state, Phase.RETREAT
+    state = state.copy()
+    if state.turning:
+        state.turning = False
+        state.turned = True
+        state.reset_stall()
+        state.settle = 0.0
+        return state, Phase.WAIT
+    return state, Phase.FAILED if state.stalled else Phase.DONE

@@ -1,0 +1,90 @@
+"""The markers' straight moves: minimum-jerk segments and waypoints.
+
+Between pushes each marker moves along straight segments of the nominal
+3-D reconstruction (the controller's own stereo model, left camera frame),
+timed by a minimum-jerk profile. The waypoints are object-fixed points of
+the box's top face (metric coordinates, mapped into the image by the top
+face's homography, which needs no calibration), lifted to the nominal top
+plane (``park.top_plane``).
+"""
+
+import numpy as np
+
+from push_servo.park.phases import ArmState, Frame, Phase, SupervisorState
+from push_servo.park.top_plane import Plane, point_above
+from push_servo.pushing.pushing_points import object_to_image
+from push_servo.stereo.rig import StereoRig
+
+_PEAK_SPEED = 1.875
+"""A minimum-jerk segment's peak speed over its mean speed (15 / 8)."""
+
+
+def min_jerk(s: float) -> tuple[float, float]:
+    """Minimum-jerk profile and its derivative for s in [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4
+
+
+def start_segment(
+    arm: ArmState, *, start, end, clock: float, speed: float, min_time: float
+) -> None:
+    """Starts ``arm``'s straight move from ``start`` to ``end`` at
+    ``clock``, with a peak speed of ``speed`` (m/s), taking at least
+    ``min_time`` (s)."""
+    arm.p0 = np.asarray(start, float).copy()
+    arm.p1 = np.asarray(end, float).copy()
+    arm.t0 = clock
+    distance = float(np.linalg.norm(np.asarray(end) - start))
+    arm.T = max(min_time, _PEAK_SPEED * distance / speed)
+
+
+def segments_done(state: SupervisorState, *, margin: float) -> bool:
+    """True once every arm's segment has ended ``margin`` s ago."""
+    return all(state.clock >= a.t0 + a.T + margin for a in state.arms)
+
+
+def desired_point(
+    *, state: SupervisorState, arm: ArmState, t: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's desired marker position and velocity at time ``t``
+    (nominal 3-D, left camera frame), continuous between updates: on its
+    segment, or, in ``TURN`` and ``PUSH``, moving on from the last
+    update's point with its velocity. Frozen while the features are lost.
+    """
+    dt = t - state.t_last
+    if not state.enabled:
+        dt = 0.0
+    if state.phase in (Phase.PUSH, Phase.TURN):
+        return arm.pd + arm.vd * dt, arm.vd
+    clock = state.clock + dt
+    T = max(arm.T, 1e-6)
+    s, ds = min_jerk((clock - arm.t0) / T)
+    if clock - arm.t0 >= T:
+        ds = 0.0
+    return arm.p0 + s * (arm.p1 - arm.p0), ds / T * (arm.p1 - arm.p0)
+
+
+def behind_contact(arm: ArmState, *, behind: float) -> np.ndarray:
+    """The object-fixed point ``behind`` metres behind the arm's contact
+    point along its push direction (negative: into the face)."""
+    return arm.point - behind * arm.inward
+
+
+def waypoint(
+    *,
+    frame: Frame,
+    rig: StereoRig,
+    plane: Plane,
+    q_obj,
+    height: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The nominal 3-D point ``height`` above the top face's object-fixed
+    point ``q_obj`` (along the plane's normal), and that point's pixel.
+
+    Straight above, not on the viewing ray: with a head looking down at a
+    slant, a point on the ray lies ``height`` times the slant's tangent
+    towards the camera (``top_plane.point_above``).
+    """
+    uv = object_to_image(H_IO=frame.H_IO, p=np.asarray(q_obj, float))
+    above = point_above(rig=rig, plane=plane, uv=uv, height=height)
+    return above, uv

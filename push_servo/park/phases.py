@@ -1,0 +1,366 @@
+"""The supervisor's phases, its typed memory and what it reads per update.
+
+- ``Phase``: the phases in flow order, and ``TRANSITIONS``, the one table
+  of the phases each may hand over to (``docs/architecture.md`` draws it).
+- ``SupervisorState`` and ``ArmState``: everything the supervisor
+  remembers between updates, as dataclasses. Drake keeps them in discrete
+  state vectors (so that the supervisor updates together with the other
+  discrete systems); ``pack`` and ``unpack`` are the only code that knows
+  the vectors' layout, which follows from the dataclass fields.
+- ``Frame``: every input, read once per update.
+- ``Setup``: what does not change during an episode (the nominal models,
+  the configuration, the update period).
+
+The phase steps themselves (``park.steps``) are pure functions
+``step(frame, state, setup) -> (state, phase)``.
+"""
+
+import dataclasses as dc
+import enum
+import functools
+import math
+
+import numpy as np
+
+from push_servo.pushing.control_law import PolarGains
+from push_servo.pushing.plan import PushPlan, no_plan
+from push_servo.pushing.polar_state import apply_homography, object_homography
+from push_servo.scene.scenario import ParkConfig
+from push_servo.stereo.rig import StereoRig
+from push_servo.stereo.visual_space import VirtualCameras
+
+
+class Phase(enum.IntEnum):
+    """The supervisor's phases, in the order an episode visits them."""
+
+    WAIT = 0
+    LIFT = 1
+    ABOVE = 2
+    DOWN = 3
+    CONTACT = 4
+    TURN = 5
+    PUSH = 6
+    RETREAT = 7
+    DONE = 8
+    FAILED = 9
+
+
+TRANSITIONS: dict[Phase, tuple[Phase, ...]] = {
+    # Plan from the image: the first move, or FAILED when no push is
+    # feasible or the features are never seen.
+    Phase.WAIT: (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
+    Phase.LIFT: (Phase.ABOVE,),
+    Phase.ABOVE: (Phase.DOWN,),
+    Phase.DOWN: (Phase.CONTACT,),
+    Phase.CONTACT: (Phase.TURN, Phase.PUSH),
+    Phase.TURN: (Phase.RETREAT,),
+    Phase.PUSH: (Phase.RETREAT,),
+    # After a turn, plan the push from the new image (WAIT).
+    Phase.RETREAT: (Phase.WAIT, Phase.DONE, Phase.FAILED),
+    Phase.DONE: (),
+    Phase.FAILED: (),
+}
+"""The phases each phase may hand over to (besides staying)."""
+
+TERMINAL = (Phase.DONE, Phase.FAILED)
+MOVES = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
+"""Phases that follow a straight minimum-jerk segment (``park.motion``)."""
+
+
+def _vector(shape, kind=float):
+    size = math.prod(shape)
+    return dc.field(
+        default_factory=lambda: np.zeros(shape),
+        metadata={"shape": shape, "kind": kind, "size": size},
+    )
+
+
+def _scalar(kind=float, default=0.0):
+    return dc.field(
+        default=kind(default), metadata={"shape": (), "kind": kind, "size": 1}
+    )
+
+
+@dc.dataclass
+class ArmState:
+    """One arm's memory.
+
+    ``p0``, ``p1``, ``t0``, ``T``: the current straight segment of its
+    marker (nominal 3-D, left camera frame) and its start and duration on
+    the phase clock. ``pd``, ``vd``: the desired point and velocity in
+    ``TURN`` and ``PUSH``. ``pusher``: the pushing point it takes (0 left,
+    1 right). ``turn_lead``: the turning part of its lead applied at the
+    last update (m). ``point``, ``inward``: its contact point and push
+    direction in object coordinates (m).
+    """
+
+    p0: np.ndarray = _vector((3,))
+    p1: np.ndarray = _vector((3,))
+    t0: float = _scalar()
+    T: float = _scalar()
+    pd: np.ndarray = _vector((3,))
+    vd: np.ndarray = _vector((3,))
+    pusher: int = _scalar(int)
+    turn_lead: float = _scalar()
+    point: np.ndarray = _vector((2,))
+    inward: np.ndarray = _vector((2,))
+
+
+@dc.dataclass
+class SupervisorState:
+    """The supervisor's memory (the arms' parts are ``ArmState``).
+
+    The phase clock ``clock`` runs only while the features are seen
+    (``enabled``); ``t_last`` is the time of the last update. ``plane_n``,
+    ``plane_d``: the box's top plane (``park.top_plane``), fitted when
+    ``plane_scale`` was the target transfer's zoom. ``plan``: the current
+    ``PushPlan`` as its port vector; ``prediction``: the rollout's verdict
+    ``[converges, position error (m), yaw error (deg), time (s)]``.
+
+    Push: ``settle`` (s within the tolerances), ``theta_ref`` (the
+    commanded image heading), ``G_last`` and ``H_last`` (the box's image
+    centre and top-face homography at the last update), ``slip`` (the
+    sideways slip summed over the push, m) and ``slip_zoom`` (the zoom
+    ``H_last`` was seen with). Stall monitor: ``stall_time`` without
+    progress, the best ``rho`` and ``|phi|`` so far, ``stalled``.
+    ``pushes``: pushes planned so far.
+
+    Turn first: ``turning`` while it is under way, ``turned`` once done,
+    its ``turn_sense`` (+1 / -1, object frame), ``turn_phi0`` (phi_bar at
+    its start), ``turn_H0`` and ``turn_T0`` (the top face's homography and
+    the target transfer at contact), ``turn_angle`` (commanded), the
+    planned ``turn_target`` (rad) and ``turn_slope`` (the sign of
+    d phi_bar / d angle).
+    """
+
+    phase: Phase = _scalar(Phase, Phase.WAIT)
+    clock: float = _scalar()
+    t_last: float = _scalar()
+    enabled: bool = _scalar(bool, False)
+    plane_n: np.ndarray = _vector((3,))
+    plane_d: float = _scalar()
+    plane_scale: float = _scalar()
+    plan: np.ndarray = _vector((7,))
+    prediction: np.ndarray = _vector((4,))
+    pushes: int = _scalar(int)
+    settle: float = _scalar()
+    theta_ref: float = _scalar()
+    G_last: np.ndarray = _vector((2,))
+    H_last: np.ndarray = _vector((3, 3))
+    slip: float = _scalar()
+    slip_zoom: float = _scalar()
+    stall_time: float = _scalar()
+    best_rho: float = _scalar()
+    best_phi: float = _scalar()
+    stalled: bool = _scalar(bool, False)
+    turning: bool = _scalar(bool, False)
+    turned: bool = _scalar(bool, False)
+    turn_sense: int = _scalar(int)
+    turn_phi0: float = _scalar()
+    turn_H0: np.ndarray = _vector((3, 3))
+    turn_T0: np.ndarray = _vector((3, 3))
+    turn_angle: float = _scalar()
+    turn_target: float = _scalar()
+    turn_slope: float = _scalar()
+    arms: tuple[ArmState, ...] = dc.field(default=(), metadata={"kind": "arms"})
+
+    def copy(self) -> "SupervisorState":
+        return unpack_state(
+            vector=pack(self), arms=[pack(a) for a in self.arms]
+        )
+
+    def push_plan(self) -> PushPlan | None:
+        return PushPlan.from_vector(self.plan)
+
+    def reset_stall(self) -> None:
+        self.stall_time = self.best_rho = self.best_phi = 0.0
+        self.stalled = False
+
+
+def initial_state(*, num_arms: int = 2) -> SupervisorState:
+    """The state before the first update (WAIT, no plan)."""
+    return SupervisorState(
+        plan=no_plan(), arms=tuple(ArmState() for _ in range(num_arms))
+    )
+
+
+@functools.cache
+def _layout(cls) -> tuple:
+    fields, start = [], 0
+    for f in dc.fields(cls):
+        if f.metadata.get("kind") == "arms":
+            continue
+        size = f.metadata["size"]
+        fields.append((f.name, start, size, f.metadata))
+        start += size
+    return tuple(fields), start
+
+
+def state_size(cls) -> int:
+    """The length of ``cls``'s state vector."""
+    return _layout(cls)[1]
+
+
+def pack(obj) -> np.ndarray:
+    """The state vector of a ``SupervisorState`` (without its arms) or an
+    ``ArmState``."""
+    fields, size = _layout(type(obj))
+    out = np.empty(size)
+    for name, start, n, _ in fields:
+        out[start : start + n] = np.ravel(getattr(obj, name))
+    return out
+
+
+def _unpack(cls, vector):
+    fields, _ = _layout(cls)
+    vector = np.asarray(vector, float)
+    values = {}
+    for name, start, n, meta in fields:
+        shape, kind = meta["shape"], meta["kind"]
+        if shape:
+            values[name] = vector[start : start + n].reshape(shape).copy()
+        elif kind is bool:
+            values[name] = bool(vector[start] > 0.5)
+        elif kind is float:
+            values[name] = float(vector[start])
+        else:
+            values[name] = kind(int(vector[start]))
+    return cls(**values)
+
+
+@functools.cache
+def _index(cls) -> dict:
+    fields, _ = _layout(cls)
+    return {name: (start, n, meta) for name, start, n, meta in fields}
+
+
+class StateView:
+    """Typed, read-only access to the fields of a state vector without
+    unpacking it (for the outputs the torque controllers read at 500 Hz):
+    ``StateView(ArmState, vector).pd``. Array fields are views."""
+
+    __slots__ = ("_vector", "_index")
+
+    def __init__(self, cls, vector):
+        self._vector = vector
+        self._index = _index(cls)
+
+    def __getattr__(self, name):
+        start, n, meta = self._index[name]
+        shape, kind = meta["shape"], meta["kind"]
+        if shape:
+            return self._vector[start : start + n].reshape(shape)
+        value = self._vector[start]
+        if kind is bool:
+            return bool(value > 0.5)
+        if kind is float:
+            return float(value)
+        return kind(int(value))
+
+
+def unpack_arm(vector) -> ArmState:
+    return _unpack(ArmState, vector)
+
+
+def unpack_state(*, vector, arms) -> SupervisorState:
+    """A ``SupervisorState`` from its vector and its arms' vectors."""
+    state = _unpack(SupervisorState, vector)
+    state.arms = tuple(unpack_arm(a) for a in arms)
+    return state
+
+
+@dc.dataclass
+class SupervisorModels:
+    """What the supervisor is given: nominal models, no calibration."""
+
+    rig: StereoRig
+    cameras: VirtualCameras
+    target_corners: np.ndarray
+    box_size: tuple[float, float]
+
+
+@dc.dataclass(frozen=True)
+class Setup:
+    """What the phase steps are given besides the frame and the state."""
+
+    models: SupervisorModels
+    config: ParkConfig
+    period: float
+
+    @functools.cached_property
+    def gains(self) -> PolarGains:
+        return polar_gains(self.config)
+
+
+def polar_gains(config: ParkConfig) -> PolarGains:
+    """The P1 law's gains of a park configuration."""
+    return PolarGains(
+        k_rho=config.k_rho,
+        k_alpha=config.k_alpha,
+        k_phi=config.k_phi,
+        terminal_rho=config.terminal_rho_px,
+    )
+
+
+@dc.dataclass
+class Frame:
+    """Every input of one update (pixels of the left image unless named).
+
+    ``markers``, ``markers_valid`` and ``p_ClT`` (the controllers'
+    triangulated markers, nominal 3-D) are per arm, in the supervisor's
+    arm order; ``tool_velocity`` per pushing point (left, right), from
+    ``PusherAllocation``. ``box_size`` is the box's nominal top-face
+    size, the metric object coordinates of ``H_IO``. ``transfer`` is the
+    target transfer ``H_CT`` (None when no fiducials are seen in the
+    target image).
+    """
+
+    t: float
+    corners_left: np.ndarray
+    corners_right: np.ndarray
+    box_valid: tuple[bool, bool]
+    markers: np.ndarray
+    markers_valid: tuple[bool, ...]
+    p_ClT: np.ndarray
+    polar_state: np.ndarray
+    object_velocity: np.ndarray
+    object_frame: np.ndarray
+    tool_velocity: np.ndarray
+    box_size: tuple[float, float]
+    transfer: np.ndarray | None = None
+
+    @property
+    def features_ok(self) -> bool:
+        """The box in both images and every marker in both."""
+        return all(self.box_valid) and all(self.markers_valid)
+
+    @functools.cached_property
+    def H_IO(self) -> np.ndarray:
+        """The top face's homography (metric object -> left image)."""
+        return object_homography(corners=self.corners_left, size=self.box_size)
+
+    @property
+    def zoom(self) -> float:
+        """The image scale of the target transfer (1 without one)."""
+        return transfer_zoom(self.transfer)
+
+    def heading(self) -> float:
+        """The image heading of the box's motion axis ``y`` (rad,
+        counter-clockwise seen from above, as ``omega``)."""
+        y = self.object_frame[2:4]
+        return math.atan2(-y[1], y[0])
+
+
+def transfer_zoom(H_CT) -> float:
+    """The image scale of a target transfer (1 for None)."""
+    if H_CT is None:
+        return 1.0
+    return math.sqrt(abs(np.linalg.det(H_CT[:2, :2]))) / H_CT[2, 2]
+
+
+def target_in_view(*, models: SupervisorModels, transfer) -> np.ndarray:
+    """The target corners in the current image ``(4, 2)``."""
+    corners = np.asarray(models.target_corners, float)
+    if transfer is None:
+        return corners
+    return apply_homography(H=transfer, p=corners.reshape(4, 2))

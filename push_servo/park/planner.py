@@ -1,0 +1,257 @@
+"""The supervisor's planner: which move to make from the current image.
+
+``plan`` is a pure function of the image (the box's corners, the target
+corners, the arms' markers) and the nominal box size:
+
+1. The push direction of least Lyapunov cost among the pushable directions
+   (P1 sec. 4, eq. 55-59, ``choose_push_direction``) whose pushed face
+   looks towards the arms, with the pushing points of sec. 5 (eq. 58-61),
+   shared between the arms without one reaching across to the other's
+   side (``arms_side_predicate``).
+2. A rollout of P1's law from there (``choose_predicted_direction``): the
+   cheapest such direction whose rollout parks the box.
+3. A turn in place first (``TurnPlan``, ``pushing.box_rotation``; ours,
+   not P1's), when the rollout says one push cannot park the box or the
+   push would have to turn it by more than ``turn_above_deg``.
+4. Each pushing point goes to the arm whose marker is nearer (image).
+
+It returns a ``Move`` or ``Refused(reason)``.
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from push_servo.pushing.box_rotation import couple_contacts, turn_to_zero
+from push_servo.pushing.control_law import PolarGains
+from push_servo.pushing.plan import PushPlan
+from push_servo.pushing.polar_state import object_frame_in_image
+from push_servo.pushing.push_direction import choose_push_direction
+from push_servo.pushing.push_prediction import choose_predicted_direction
+from push_servo.pushing.pushing_points import object_to_image
+from push_servo.scene.scenario import ParkConfig
+
+_TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
+"""Which polar-state angle ``turn_to`` brings to zero (alpha or phi)."""
+
+
+@dc.dataclass(frozen=True)
+class TurnPlan:
+    """Turn the box in place with a couple before pushing.
+
+    ``points`` and ``inward``: each arm's contact point and push direction
+    (object coordinates, in the supervisor's arm order). ``sense``: +1
+    counter-clockwise (object frame), -1 clockwise. ``angle``: how far
+    (rad, > 0). ``slope``: the sign of ``d phi_bar / d angle``.
+    """
+
+    points: np.ndarray
+    inward: np.ndarray
+    sense: int
+    angle: float
+    slope: float
+
+
+@dc.dataclass(frozen=True)
+class Move:
+    """The planner's choice: the push, and a turn first if one is wanted.
+
+    ``prediction`` is the rollout's verdict ``[converges, position error
+    (m), yaw error (deg), time (s)]`` (NaN when no rollout converged nor
+    ran). ``pushers[i]``: the pushing point (0 left, 1 right) of arm ``i``.
+    """
+
+    push: PushPlan
+    prediction: np.ndarray
+    pushers: tuple[int, int]
+    turn: TurnPlan | None = None
+
+
+@dc.dataclass(frozen=True)
+class Refused:
+    """No feasible move, and why."""
+
+    reason: str
+
+
+def arms_side_predicate(
+    *,
+    H_IO: np.ndarray,
+    p_arms: np.ndarray,
+    cone_deg: float,
+    max_cross: float | None = None,
+):
+    """A ``reachable(y_obj, p_left, p_right)`` predicate: the pushed face
+    (outward normal -y) looks towards the arms' markers in the image.
+
+    With ``max_cross``, the pushing points must also be shared between the
+    arms without one reaching across to the other's side: along the image
+    line from one marker to the other (at -1/2 and +1/2, the midpoint at
+    0), the outer point of each side lies at most ``max_cross`` beyond the
+    midpoint. Two points both far on one arm's side send the other arm
+    across it (the arms collide).
+    """
+    G = object_to_image(H_IO=H_IO, p=np.zeros(2))
+    towards = np.mean(p_arms, axis=0) - G
+    towards /= np.linalg.norm(towards)
+    cos_cone = math.cos(math.radians(cone_deg))
+    mid = np.mean(p_arms, axis=0)
+    axis = np.asarray(p_arms[0], float) - p_arms[1]
+
+    def reachable(*, y_obj, p_left=None, p_right=None, **_):
+        _, y_img = object_frame_in_image(H_IO=H_IO, y_obj=np.asarray(y_obj))
+        if float(-y_img @ towards) < cos_cone:
+            return False
+        if max_cross is None or p_left is None or p_right is None:
+            return True
+        uv = object_to_image(H_IO=H_IO, p=np.stack([p_left, p_right]))
+        s = (uv - mid) @ axis / float(axis @ axis)
+        return bool(s.max() >= -max_cross and s.min() <= max_cross)
+
+    return reachable
+
+
+def assign_pushers(*, H_IO, p_obj, p_arms) -> tuple[int, int]:
+    """Each pushing point to the nearer arm's marker (image): the pushing
+    point index of each arm."""
+    p_img = object_to_image(H_IO=H_IO, p=p_obj)
+    straight = np.linalg.norm(p_img[0] - p_arms[0]) + np.linalg.norm(
+        p_img[1] - p_arms[1]
+    )
+    crossed = np.linalg.norm(p_img[1] - p_arms[0]) + np.linalg.norm(
+        p_img[0] - p_arms[1]
+    )
+    return (0, 1) if straight <= crossed else (1, 0)
+
+
+def plan_turn(
+    *,
+    H_IO,
+    target_corners,
+    size,
+    p_arms,
+    y_obj,
+    converges: bool,
+    config: ParkConfig,
+) -> TurnPlan | None:
+    """The turn first, if one is wanted (``pushing.box_rotation``). None
+    when the push is predicted to park and the turn would be under
+    ``turn_above_deg``, when it would be under ``turn_tol_deg``, or when
+    no pair of faces looks at the two arms."""
+    angle, slope = turn_to_zero(
+        H_IO=H_IO,
+        target_corners=target_corners,
+        size=size,
+        y_obj=y_obj,
+        component=_TURN_COMPONENT[config.turn_to],
+    )
+    degrees = abs(math.degrees(angle))
+    wanted = not converges or (
+        config.turn_above_deg > 0.0 and degrees > config.turn_above_deg
+    )
+    if not wanted or degrees < config.turn_tol_deg:
+        return None
+    sense = 1 if angle > 0.0 else -1
+    couple = couple_contacts(
+        H_IO=H_IO,
+        size=size,
+        p_arms=p_arms,
+        sense=sense,
+        corner_margin=config.turn_corner_margin,
+    )
+    if couple is None:
+        return None
+    return TurnPlan(
+        points=couple.points,
+        inward=couple.inward,
+        sense=sense,
+        angle=abs(angle),
+        slope=slope,
+    )
+
+
+def plan(
+    *,
+    corners,
+    H_IO,
+    target_corners,
+    p_arms,
+    size,
+    gains: PolarGains,
+    config: ParkConfig,
+    may_turn: bool,
+) -> Move | Refused:
+    """The next move from the current image (see the module docstring).
+
+    Args:
+        corners: the box's top corners in the left image ``(4, 2)``.
+        H_IO: their homography (metric object -> image).
+        target_corners: the goal's corners in the current image.
+        p_arms: the arms' markers in the left image ``(2, 2)``.
+        size: the box's nominal top-face size (m).
+        gains: P1's law.
+        config: the park configuration.
+        may_turn: whether a turn first may be planned (not after one).
+    """
+    rules = dict(
+        gains=gains,
+        size=size,
+        mu=config.mu,
+        delta_gamma=math.radians(config.delta_gamma_deg),
+        max_lever=None,
+    )
+    choice = choose_push_direction(
+        corners=corners,
+        target_corners=target_corners,
+        reachable=arms_side_predicate(
+            H_IO=H_IO,
+            p_arms=p_arms,
+            cone_deg=config.arm_side_cone_deg,
+            max_cross=config.arm_max_cross or None,
+        ),
+        **rules,
+    )
+    if not choice.feasible or choice.pushing is None:
+        return Refused(
+            reason="no pushable direction whose face looks at the arms"
+        )
+    y_obj = choice.y_obj
+    p_obj = np.stack([choice.pushing.p_left, choice.pushing.p_right])
+    prediction = np.full(4, math.nan)
+    predicted = choose_predicted_direction(
+        choice=choice,
+        corners=corners,
+        target_corners=target_corners,
+        lever=config.omega_lever,
+        reference=config.reference,
+        **rules,
+    )
+    turn = None
+    if predicted is not None:
+        y_obj, p_obj = predicted.y_obj, predicted.pushing_obj
+        pred = predicted.prediction
+        prediction = np.array(
+            [
+                float(pred.converges),
+                pred.position_error,
+                pred.yaw_error_deg,
+                pred.time,
+            ]
+        )
+        if config.turn_first and may_turn:
+            turn = plan_turn(
+                H_IO=H_IO,
+                target_corners=target_corners,
+                size=size,
+                p_arms=p_arms,
+                y_obj=y_obj,
+                converges=pred.converges,
+                config=config,
+            )
+    return Move(
+        push=PushPlan(y_obj=y_obj, p_obj=p_obj),
+        prediction=prediction,
+        pushers=assign_pushers(H_IO=H_IO, p_obj=p_obj, p_arms=p_arms),
+        turn=turn,
+    )

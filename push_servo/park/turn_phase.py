@@ -1,0 +1,96 @@
+"""TURN: the box turned in place with a couple, one step per camera frame.
+
+Both pushers carry their contact points round the box's centre as it was
+at contact (the top face's homography then, ``turn_H0``), so that the two
+opposite pushes also hold the box in place. The commanded angle grows at
+``turn_rate_deg_s`` up to the planned turn, and never more than
+``turn_lead_deg`` ahead of the box's measured turn; the pushers follow
+that angle, not the box, so a box that runs ahead is not chased. They
+press ``turn_press`` into the faces. The box's turn is measured by the
+change of ``phi_bar``. Done when it stays within ``turn_tol_deg`` of the
+planned angle (or beyond) for ``settle_time``, or stops growing for
+``stall_time``. A zoom during the turn is followed by carrying the
+contact-time homography through the change of the target transfer
+(``homography_after_zoom``). P1 has no such move: it is ours
+(``pushing.box_rotation``).
+"""
+
+import math
+
+import numpy as np
+
+from push_servo.park.approach import plane_of, start_retreat
+from push_servo.park.motion import behind_contact
+from push_servo.park.phases import (
+    Frame,
+    Phase,
+    Setup,
+    SupervisorState,
+    target_in_view,
+)
+from push_servo.park.push_phase import update_stall
+from push_servo.park.top_plane import point_above
+from push_servo.pushing.box_rotation import (
+    heading_error,
+    homography_after_zoom,
+    rotated_point,
+)
+from push_servo.pushing.pushing_points import object_to_image
+
+_CONSTANT_RHO = 1e6
+
+
+def turn_step(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> tuple[SupervisorState, Phase]:
+    """TURN: one update of the turn in place (module docstring)."""
+    state = state.copy()
+    config, models = setup.config, setup.models
+    phi = heading_error(
+        corners=frame.corners_left.ravel(),
+        target_corners=target_in_view(models=models, transfer=frame.transfer),
+        size=models.box_size,
+    )
+    if not np.isfinite(state.turn_phi0):
+        state.turn_phi0 = phi
+    sense = state.turn_sense
+    goal = state.turn_target
+    turned = (phi - state.turn_phi0) * state.turn_slope * sense
+    tol = math.radians(config.turn_tol_deg)
+    state.settle = state.settle + setup.period if turned > goal - tol else 0.0
+    # The stall monitor sees the angle left to turn as its phi (and a
+    # constant rho, which shows no progress).
+    stalled = update_stall(
+        state, x=np.array([_CONSTANT_RHO, 0.0, goal - turned]), setup=setup
+    )
+    if state.settle >= config.settle_time or stalled:
+        state.reset_stall()
+        return start_retreat(frame, state, setup)
+    last = state.turn_angle
+    angle = max(
+        last,
+        min(
+            goal,
+            last + math.radians(config.turn_rate_deg_s) * setup.period,
+            turned + math.radians(config.turn_lead_deg),
+        ),
+    )
+    state.turn_angle = angle
+    H0 = state.turn_H0
+    if frame.transfer is not None:
+        # The cameras may have zoomed since contact.
+        H0 = homography_after_zoom(
+            H_IO=H0, T_then=state.turn_T0, T_now=frame.transfer
+        )
+    press = config.fingertip_radius - config.turn_press
+    plane = plane_of(state)
+    for arm in state.arms:
+        q = rotated_point(
+            p_obj=behind_contact(arm, behind=press), angle=sense * angle
+        )
+        uv = object_to_image(H_IO=H0, p=q)
+        new = point_above(rig=models.rig, plane=plane, uv=uv, height=0.0)
+        current = arm.pd + arm.vd * setup.period
+        arm.pd = current
+        arm.vd = (new - current) / setup.period
+    return state, Phase.TURN

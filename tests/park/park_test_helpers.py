@@ -1,0 +1,129 @@
+"""Synthetic frames for the supervisor's phase tests, without a diagram.
+
+A ``Bench`` projects the box's top corners and the two tool markers
+through the default scenario's true stereo head (ground truth, test-side
+only) and evaluates ``PolarController`` on the projected corners, so that
+the frames are those the diagram would give for a box standing still.
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from push_servo.park.phases import (
+    Frame,
+    Setup,
+    SupervisorModels,
+    polar_gains,
+)
+from push_servo.pushing.polar_controller import PolarController
+from push_servo.pushing.polar_state import canonical_corners
+from push_servo.scene.scenario import ParkConfig, Scenario
+from push_servo.scene.stereo_head import stereo_camera_poses
+from push_servo.stereo.nominal_model import true_rig, virtual_cameras
+from push_servo.stereo.rig import project_points
+
+ARMS = ("iiwa_left", "iiwa_right")
+# The markers at the arms' home, at the height of the box top (m, world).
+HOME_MARKERS_W = np.array([[0.42, 0.32, 0.15], [0.42, -0.32, 0.15]])
+
+
+def box_top_W(*, pose, size) -> np.ndarray:
+    """The top face's corners ``(4, 3)`` (world) of a box at (x, y, yaw
+    deg), in ``canonical_corners`` order."""
+    c, s = math.cos(math.radians(pose[2])), math.sin(math.radians(pose[2]))
+    xy = canonical_corners(size=size[:2]) @ np.array([[c, -s], [s, c]]).T
+    xy = xy + np.asarray(pose[:2], float)
+    return np.column_stack([xy, np.full(4, size[2])])
+
+
+@dc.dataclass
+class Bench:
+    """The default scene's head and box, as pixels."""
+
+    scenario: Scenario = dc.field(default_factory=Scenario)
+    config: ParkConfig | None = None
+
+    def __post_init__(self):
+        head = self.scenario.stereo_head
+        self.rig = true_rig(config=head)
+        X_WCl, _ = stereo_camera_poses(config=head)
+        self.X_ClW = X_WCl.inverse()
+        self.size = tuple(self.scenario.box.size)
+        target, _ = self.corners(pose=self.scenario.box.goal)
+        self.models = SupervisorModels(
+            rig=self.rig,
+            cameras=virtual_cameras(rig=self.rig),
+            target_corners=target,
+            box_size=self.size[:2],
+        )
+        config = self.config or self.scenario.park
+        self.setup = Setup(
+            models=self.models,
+            config=config,
+            period=1.0 / self.scenario.stereo_head.camera.fps,
+        )
+        self.polar = PolarController(
+            gains=polar_gains(config),
+            box_size=self.size[:2],
+            lever=config.omega_lever,
+            reference=config.reference,
+        )
+        self.polar_context = self.polar.CreateDefaultContext()
+
+    def to_Cl(self, p_W) -> np.ndarray:
+        return (self.X_ClW @ np.asarray(p_W, float).T).T
+
+    def corners(self, *, pose) -> tuple[np.ndarray, np.ndarray]:
+        """The box top's corners in the left and right images."""
+        return project_points(
+            rig=self.rig,
+            p_ClQ=self.to_Cl(box_top_W(pose=pose, size=self.size)),
+        )
+
+    def frame(
+        self,
+        *,
+        t: float,
+        pose,
+        plan=None,
+        markers_W=HOME_MARKERS_W,
+        valid: bool = True,
+        polar_state=None,
+    ) -> Frame:
+        """The frame at ``t`` of a box at ``pose`` (x, y, yaw deg). The
+        polar outputs are ``PolarController``'s for ``plan`` (a plan
+        vector; none before the first plan); ``polar_state`` overrides its
+        ``polar_state`` (to script the push's progress)."""
+        left, right = self.corners(pose=pose)
+        uv_l, _ = project_points(rig=self.rig, p_ClQ=self.to_Cl(markers_W))
+        polar = {
+            "polar_state": np.full(3, np.nan),
+            "object_velocity": np.zeros(2),
+            "object_frame": np.full(6, np.nan),
+        }
+        if plan is not None:
+            ctx = self.polar_context
+            self.polar.GetInputPort("box_corners").FixValue(ctx, left.ravel())
+            self.polar.GetInputPort("box_valid").FixValue(ctx, [1.0])
+            self.polar.GetInputPort("plan").FixValue(ctx, plan)
+            self.polar.GetInputPort("target_corners").FixValue(
+                ctx, self.models.target_corners.ravel()
+            )
+            for name in polar:
+                polar[name] = np.array(self.polar.GetOutputPort(name).Eval(ctx))
+        if polar_state is not None:
+            polar["polar_state"] = np.asarray(polar_state, float)
+        return Frame(
+            t=t,
+            corners_left=left,
+            corners_right=right,
+            box_valid=(valid, valid),
+            markers=uv_l,
+            markers_valid=(valid, valid),
+            p_ClT=self.to_Cl(markers_W),
+            tool_velocity=np.zeros((2, 2)),
+            box_size=self.size[:2],
+            **polar,
+        )

@@ -1,0 +1,286 @@
+"""The supervisor's phases on synthetic frames, without a simulation."""
+
+import dataclasses as dc
+import functools
+import math
+
+import numpy as np
+import pytest
+from park_test_helpers import HOME_MARKERS_W, Bench
+
+from push_servo.park.approach import plane_of, wait_step
+from push_servo.park.motion import behind_contact, desired_point, waypoint
+from push_servo.park.phases import (
+    TRANSITIONS,
+    Phase,
+    SupervisorState,
+    initial_state,
+    pack,
+    unpack_state,
+)
+from push_servo.park.planner import Move, plan
+from push_servo.park.push_phase import push_step
+from push_servo.park.steps import STEPS, advance
+from push_servo.pushing.plan import PushPlan
+from push_servo.scene.scenario import ParkConfig, Scenario
+
+START = (0.52, 0.02, 93.0)  # the default scenario's start and goal
+DONE_STATE = [0.5, 0.0, 0.0]  # rho (px), alpha, phi within the tolerances
+
+
+def _rotate(yaw_deg, v):
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    return np.array([[c, -s], [s, c]]) @ v
+
+
+def _run(bench, *, pose, polar_in_push=None, until, t_max=60.0, t0=0.0):
+    """Advances the supervisor over frames at the camera rate (the box
+    standing still at ``pose``) until ``until(state)``. Returns the state
+    and the phases visited, in order."""
+    state, t = initial_state(), t0
+    visited = [state.phase]
+    while not until(state) and t < t_max:
+        t += bench.setup.period
+        pushing = state.phase == Phase.PUSH
+        frame = bench.frame(
+            t=t,
+            pose=pose,
+            plan=state.plan if state.push_plan() else None,
+            polar_state=polar_in_push if pushing else None,
+        )
+        state = advance(frame, state, bench.setup)
+        if state.phase != visited[-1]:
+            visited.append(state.phase)
+    return state, visited
+
+
+def test_state_round_trips_through_its_vectors():
+    state = initial_state()
+    state.phase, state.clock, state.turned = Phase.TURN, 3.25, True
+    state.H_last = np.arange(9.0).reshape(3, 3)
+    state.arms[1].pusher, state.arms[1].p1 = 1, np.array([0.1, 0.2, 0.3])
+    again = unpack_state(vector=pack(state), arms=[pack(a) for a in state.arms])
+    assert again.phase is Phase.TURN and again.turned and again.clock == 3.25
+    np.testing.assert_array_equal(again.H_last, state.H_last)
+    assert again.arms[1].pusher == 1 and again.arms[0].pusher == 0
+    np.testing.assert_array_equal(again.arms[1].p1, [0.1, 0.2, 0.3])
+
+
+def test_every_phase_has_a_step_and_a_row():
+    assert set(STEPS) == set(Phase) == set(TRANSITIONS)
+
+
+def test_plan_pushes_towards_the_goal_from_the_arms_side():
+    bench = Bench()
+    frame = bench.frame(t=0.04, pose=START)
+    move = plan(
+        corners=frame.corners_left,
+        H_IO=frame.H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=frame.markers,
+        size=bench.models.box_size,
+        gains=bench.setup.gains,
+        config=bench.setup.config,
+        may_turn=True,
+    )
+    assert isinstance(move, Move) and move.turn is None
+    # Predicted to park.
+    assert move.prediction[0] == 1.0 and move.prediction[1] < 0.01
+    # The motion axis in the world points at the goal (+x), within 20 deg.
+    y_W = _rotate(START[2], move.push.y_obj)
+    goal = np.subtract(Scenario().box.goal[:2], START[:2])
+    cos = y_W @ goal / np.linalg.norm(goal)
+    assert cos > math.cos(math.radians(20))
+    # Both pushing points on the face the push moves (outward normal -y),
+    # which looks towards the arms (world -x).
+    half = np.array(bench.size[:2]) / 2
+    for p in move.push.p_obj:
+        assert np.min(np.abs(np.abs(p) - half)) < 1e-9
+        assert p @ move.push.y_obj < 0
+    assert _rotate(START[2], -move.push.y_obj)[0] < -0.9
+    # The left arm (world +y) takes the point nearer it.
+    p_W = [_rotate(START[2], p) for p in move.push.p_obj]
+    left = move.pushers[0]
+    assert p_W[left][1] > p_W[1 - left][1]
+
+
+def test_a_box_that_must_turn_first_gets_a_couple():
+    bench = Bench()
+    frame = bench.frame(t=0.04, pose=(0.625, 0.021, 117.1))
+    state, phase = wait_step(frame, initial_state(), bench.setup)
+    assert phase == Phase.ABOVE and state.turning and state.pushes == 0
+    assert state.turn_target > math.radians(bench.setup.config.turn_tol_deg)
+    # The two contact points: opposite faces, opposite push directions.
+    a, b = state.arms
+    np.testing.assert_allclose(a.inward, -b.inward, atol=1e-12)
+
+
+def test_the_phases_follow_the_table_to_done():
+    bench = Bench()
+    state, visited = _run(
+        bench,
+        pose=START,
+        polar_in_push=DONE_STATE,
+        until=lambda s: s.phase in (Phase.DONE, Phase.FAILED),
+    )
+    assert visited == [
+        Phase.WAIT,
+        Phase.ABOVE,
+        Phase.DOWN,
+        Phase.CONTACT,
+        Phase.PUSH,
+        Phase.RETREAT,
+        Phase.DONE,
+    ]
+    assert state.pushes == 1 and not state.stalled
+
+
+def test_a_turn_is_followed_by_a_lift_and_a_new_plan():
+    config = dc.replace(ParkConfig(), stall_time=1.0)
+    bench = Bench(config=config)
+    _, visited = _run(
+        bench,
+        pose=(0.625, 0.021, 117.1),  # the box does not turn: a stall
+        until=lambda s: s.phase in (Phase.LIFT, Phase.FAILED),
+    )
+    assert visited == [
+        Phase.WAIT,
+        Phase.ABOVE,
+        Phase.DOWN,
+        Phase.CONTACT,
+        Phase.TURN,
+        Phase.RETREAT,
+        Phase.WAIT,
+        Phase.LIFT,
+    ]
+
+
+@functools.cache
+def _pushing_state() -> SupervisorState:
+    state, _ = _run(Bench(), pose=START, until=lambda s: s.phase == Phase.PUSH)
+    return state
+
+
+def _pushing(bench) -> SupervisorState:
+    """The state at the first update in PUSH (a copy)."""
+    state = _pushing_state().copy()
+    assert state.phase == Phase.PUSH
+    return state
+
+
+def test_a_stall_ends_the_push_and_the_episode_fails():
+    bench = Bench()
+    state = _pushing(bench)
+    stuck = [30.0, 0.0, 0.2]  # no progress
+    start = state.clock
+    state, visited = _run_from(bench, state, polar_state=stuck)
+    assert visited[:2] == [Phase.RETREAT, Phase.FAILED]
+    assert state.stalled
+    # It gave up after stall_time, not before.
+    stall = bench.setup.config.stall_time
+    assert state.clock - start >= stall
+
+
+def _run_from(bench, state, *, polar_state, t_max=30.0):
+    visited = []
+    t = state.t_last
+    while state.phase not in (Phase.DONE, Phase.FAILED) and t < t_max + 60:
+        t += bench.setup.period
+        frame = bench.frame(
+            t=t, pose=START, plan=state.plan, polar_state=polar_state
+        )
+        state = advance(frame, state, bench.setup)
+        if not visited or state.phase != visited[-1]:
+            if state.phase != Phase.PUSH:
+                visited.append(state.phase)
+    return state, visited
+
+
+def test_lost_features_hold_the_arms_and_the_clock():
+    bench = Bench()
+    state = _pushing(bench)
+    t = state.t_last + bench.setup.period
+    frame = bench.frame(t=t, pose=START, plan=state.plan, valid=False)
+    held = advance(frame, state, bench.setup)
+    assert held.phase == Phase.PUSH and not held.enabled
+    assert held.clock == pytest.approx(state.clock + bench.setup.period)
+    later = advance(
+        bench.frame(t=t + 1.0, pose=START, plan=state.plan, valid=False),
+        held,
+        bench.setup,
+    )
+    assert later.clock == held.clock  # the phase clock stops
+    for arm, before in zip(later.arms, held.arms, strict=True):
+        np.testing.assert_array_equal(arm.pd, before.pd)
+        p, _ = desired_point(state=later, arm=arm, t=t + 2.0)
+        np.testing.assert_array_equal(p, arm.pd)  # held still
+
+
+def _push_axis(state, frame, bench, arm):
+    """The arm's push direction on the nominal top plane (unit, 3-D)."""
+    a, b = (
+        waypoint(
+            frame=frame,
+            rig=bench.rig,
+            plane=plane_of(state),
+            q_obj=behind_contact(arm, behind=behind),
+        )[0]
+        for behind in (0.0, -0.01)
+    )
+    return (b - a) / np.linalg.norm(b - a)
+
+
+def test_a_box_lagging_its_heading_advances_the_outer_pusher():
+    bench = Bench()
+    state = _pushing(bench)
+    frame = bench.frame(
+        t=state.t_last + bench.setup.period, pose=START, plan=state.plan
+    )
+    push = PushPlan.from_vector(state.plan)
+    r_x = np.array([push.p_obj[a.pusher] @ push.x_obj for a in state.arms])
+    outer = int(np.argmax(r_x))  # on the right of the motion axis
+    lag = 0.03  # rad, under max_turn_lag_deg
+    along = {}
+    for lagging in (0.0, lag):
+        after, phase = push_step(
+            frame,
+            dc.replace(state, theta_ref=frame.heading() + lagging),
+            bench.setup,
+        )
+        assert phase == Phase.PUSH
+        along[lagging] = np.array(
+            [
+                arm.pd @ _push_axis(after, frame, bench, arm)
+                for arm in after.arms
+            ]
+        )
+    advanced = along[lag] - along[0.0]
+    # A left turn lags: the outer pusher goes ahead, the inner one back,
+    # each by the lag times its lever arm (P1 eq. 5), unless capped.
+    assert advanced[outer] > 0 > advanced[1 - outer]
+    expected = bench.setup.config.k_turn * lag * (r_x[outer] - r_x[1 - outer])
+    assert advanced[outer] - advanced[1 - outer] == pytest.approx(
+        expected, rel=0.05
+    )
+
+
+def test_features_never_seen_end_in_failed_at_the_wait_timeout():
+    bench = Bench()
+    state, t = initial_state(), 0.0
+    timeout = bench.setup.config.wait_timeout
+    while state.phase == Phase.WAIT and t < 2 * timeout:
+        t += bench.setup.period
+        frame = bench.frame(
+            t=t, pose=START, markers_W=HOME_MARKERS_W, valid=False
+        )
+        state = advance(frame, state, bench.setup)
+    assert state.phase == Phase.FAILED
+    assert timeout < t <= timeout + 2 * bench.setup.period
+
+
+def test_a_step_that_breaks_the_table_is_refused(monkeypatch):
+    bench = Bench()
+    monkeypatch.setitem(STEPS, Phase.WAIT, lambda f, s, c: (s, Phase.PUSH))
+    frame = bench.frame(t=0.04, pose=START)
+    with pytest.raises(RuntimeError, match="TRANSITIONS"):
+        advance(frame, initial_state(), bench.setup)

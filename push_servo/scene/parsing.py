@@ -10,17 +10,16 @@ from pathlib import Path
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-_MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+from push_servo import resources
 
 
 def models_dir() -> Path:
-    """Returns the folder that holds ``package.xml`` and our models."""
-    if not (_MODELS_DIR / "package.xml").is_file():
-        raise FileNotFoundError(
-            f"push_servo models not found at {_MODELS_DIR}; install the "
-            "project from its source tree with pip install -e ."
-        )
-    return _MODELS_DIR
+    """Returns the folder that holds ``package.xml`` and our models (package
+    data, see :mod:`push_servo.resources`)."""
+    path = resources.models_dir()
+    if not (path / "package.xml").is_file():
+        raise FileNotFoundError(f"push_servo models not found at {path}")
+    return path
 
 
 def ConfigureParser(parser: Parser) -> None:

@@ -14,9 +14,11 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.sensors import CameraConfig
 
+from push_servo import resources
 from push_servo.config_io import ConfigError, load_config
 
-DIAGRAMS_DIR = Path(__file__).resolve().parents[2] / "diagrams"
+# The scenario files (package data, see push_servo.resources).
+DIAGRAMS_DIR = resources.diagrams_dir()
 DEFAULT_SCENARIO = DIAGRAMS_DIR / "default.yaml"
 
 

@@ -17,18 +17,16 @@ first, then push (README, "The parking campaign").
 import dataclasses
 import sys
 
-from pydrake.geometry import Meshcat
-
 from push_servo.park.episode import run_park_episode
 from push_servo.scene.scenario import load_scenario
-from push_servo.simulate import write_recording
+from push_servo.simulate import make_meshcat, write_recording
 
 
 def main() -> None:
     scenario = load_scenario()
     # 0.22 m behind the goal, turned by 3 degrees: (x, y, yaw_deg).
     scenario.box = dataclasses.replace(scenario.box, start=[0.52, 0.02, 93.0])
-    meshcat = Meshcat() if len(sys.argv) > 1 else None
+    meshcat = make_meshcat() if len(sys.argv) > 1 else None
     episode = run_park_episode(scenario=scenario, meshcat=meshcat)
     report = episode.report
     print(

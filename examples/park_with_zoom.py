@@ -24,11 +24,9 @@ off in heading (before the slip feedback and the terminal heading mode of
 
 import sys
 
-from pydrake.geometry import Meshcat
-
 from push_servo.park.episode import run_park_episode
 from push_servo.scene.scenario import ZoomStep, load_scenario
-from push_servo.simulate import write_recording
+from push_servo.simulate import make_meshcat, write_recording
 
 
 def main() -> None:
@@ -36,7 +34,7 @@ def main() -> None:
     scenario.stereo_head.zooms = [
         ZoomStep(time=10.0, duration=2.0, focal_scale=1.15)
     ]
-    meshcat = Meshcat() if len(sys.argv) > 1 else None
+    meshcat = make_meshcat() if len(sys.argv) > 1 else None
     episode = run_park_episode(scenario=scenario, meshcat=meshcat)
     report = episode.report
     print(

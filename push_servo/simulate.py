@@ -4,13 +4,37 @@ import sys
 import time
 from pathlib import Path
 
-from pydrake.geometry import Meshcat, MeshcatVisualizer
+from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer
 from pydrake.systems.analysis import (
     ApplySimulatorConfig,
     Simulator,
     SimulatorConfig,
 )
 from pydrake.systems.framework import Context, Diagram
+
+# Meshcat's web server listens here unless the user asks otherwise: a
+# headless recording needs no port open on other interfaces (Drake's own
+# default, "*", is every interface).
+DEFAULT_MESHCAT_HOST = "localhost"
+
+
+def make_meshcat(*, host: str = DEFAULT_MESHCAT_HOST) -> Meshcat:
+    """A ``Meshcat`` whose web server listens on ``host`` only."""
+    return Meshcat(MeshcatParams(host=host))
+
+
+def add_meshcat_arguments(parser) -> None:
+    """``--record OUT.html`` and ``--meshcat-host HOST`` for a job."""
+    parser.add_argument(
+        "--record", metavar="OUT.html", help="write a Meshcat recording"
+    )
+    parser.add_argument(
+        "--meshcat-host",
+        metavar="HOST",
+        default=DEFAULT_MESHCAT_HOST,
+        help="interface Meshcat's web server listens on while recording "
+        f"(default {DEFAULT_MESHCAT_HOST}; '*' for every interface)",
+    )
 
 
 def make_simulator(

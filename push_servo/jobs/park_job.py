@@ -3,29 +3,29 @@
 import json
 from pathlib import Path
 
-from pydrake.geometry import Meshcat
-
 from push_servo.park.controller import target_corners
 from push_servo.park.episode import run_park_episode
 from push_servo.park.plots import write_park_plots
 from push_servo.scene.scenario import load_scenario
-from push_servo.simulate import write_recording
+from push_servo.simulate import (
+    add_meshcat_arguments,
+    make_meshcat,
+    write_recording,
+)
 
 HELP = "push the box to its goal pose with both arms (the main job)"
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, help="simulated seconds")
-    parser.add_argument(
-        "--record", metavar="OUT.html", help="write a Meshcat recording"
-    )
+    add_meshcat_arguments(parser)
     parser.add_argument("--report", metavar="FILE", help="write a JSON report")
     parser.add_argument("--plots", metavar="DIR", help="write PNG plots")
 
 
 def run(args) -> int:
     scenario = load_scenario(filename=args.scenario, overrides=args.overrides)
-    meshcat = Meshcat() if args.record else None
+    meshcat = make_meshcat(host=args.meshcat_host) if args.record else None
     episode = run_park_episode(
         scenario=scenario, duration=args.duration, meshcat=meshcat
     )

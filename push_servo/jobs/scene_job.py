@@ -4,13 +4,13 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from pydrake.geometry import Meshcat
-
 from push_servo.images import rgb_array, write_png
 from push_servo.scene.builder import BuildSceneDiagram
 from push_servo.scene.scenario import load_scenario
 from push_servo.simulate import (
+    add_meshcat_arguments,
     advance_with_progress,
+    make_meshcat,
     make_simulator,
     set_default_view,
     write_recording,
@@ -21,9 +21,7 @@ HELP = "simulate the scene (arms held still) and record it"
 
 def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, help="simulated seconds")
-    parser.add_argument(
-        "--record", metavar="OUT.html", help="write a Meshcat recording"
-    )
+    add_meshcat_arguments(parser)
     parser.add_argument(
         "--snapshot",
         metavar="DIR",
@@ -46,7 +44,7 @@ def write_graphviz(*, diagram, out_dir: Path) -> list[Path]:
 def run(args) -> int:
     scenario = load_scenario(filename=args.scenario, overrides=args.overrides)
     duration = scenario.duration if args.duration is None else args.duration
-    meshcat = Meshcat() if args.record else None
+    meshcat = make_meshcat(host=args.meshcat_host) if args.record else None
     built = BuildSceneDiagram(scenario=scenario, meshcat=meshcat)
     simulator = make_simulator(
         diagram=built.diagram, config=scenario.simulator_config

@@ -1,10 +1,13 @@
 """``push-servo track``: P2 sec. III-F, one iiwa tracks a circle through the
 uncalibrated stereo head while the head is moved; records, plots, scores."""
 
-from pydrake.geometry import Meshcat
-
 from push_servo.scene.scenario import DIAGRAMS_DIR, load_scenario
-from push_servo.simulate import set_default_view, write_recording
+from push_servo.simulate import (
+    add_meshcat_arguments,
+    make_meshcat,
+    set_default_view,
+    write_recording,
+)
 from push_servo.track.plots import write_plots
 from push_servo.track.report import write_report
 from push_servo.track.run import simulate_track
@@ -18,9 +21,7 @@ DEFAULT_TRACK_SCENARIO = DIAGRAMS_DIR / "track.yaml"
 
 def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, help="simulated seconds")
-    parser.add_argument(
-        "--record", metavar="OUT.html", help="write a Meshcat recording"
-    )
+    add_meshcat_arguments(parser)
     parser.add_argument(
         "--plots", metavar="DIR", help="write the P2 Fig. 3 plots (PNG)"
     )
@@ -74,7 +75,7 @@ def run(args) -> int:
         filename=args.scenario or DEFAULT_TRACK_SCENARIO,
         overrides=args.overrides,
     )
-    meshcat = Meshcat() if args.record else None
+    meshcat = make_meshcat(host=args.meshcat_host) if args.record else None
     if meshcat is not None:
         set_default_view(meshcat=meshcat)
     result = simulate_track(

@@ -10,6 +10,7 @@ import dataclasses
 from pathlib import Path
 from typing import TypeVar
 
+import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 T = TypeVar("T")
@@ -19,20 +20,38 @@ class ConfigError(ValueError):
     """A configuration problem that is reported to the user in one line."""
 
 
+def split_override(item: str) -> tuple[str, str]:
+    """``"a.b=1"`` -> ``("a.b", "1")``; ConfigError if malformed (not of the
+    form key=value, an empty key part, or a value that is not YAML)."""
+    key, sep, value = item.partition("=")
+    key = key.strip()
+    if not sep or not key or not all(p.strip() for p in key.split(".")):
+        raise ConfigError(f"override {item!r} is not of the form key=value")
+    value = value.strip()
+    try:
+        yaml.safe_load(f"v: {value}")
+    except yaml.YAMLError as e:
+        problem = getattr(e, "problem", None) or type(e).__name__
+        raise ConfigError(
+            f"{key}: {value!r} is not a valid YAML value ({problem})"
+        ) from None
+    return key, value
+
+
 def overrides_to_yaml(overrides: list[str]) -> str:
     """Turns ``["a.b=1", "c=[1, 2]"]`` into a nested YAML document."""
     tree: dict = {}
     for item in overrides:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"override {item!r} is not of the form key=value")
+        key, value = split_override(item)
         node = tree
-        parts = key.strip().split(".")
+        parts = key.split(".")
         for part in parts[:-1]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"override {item!r} conflicts with another")
-        node[parts[-1]] = value.strip()
+        if isinstance(node.get(parts[-1]), dict):
+            raise ConfigError(f"override {item!r} conflicts with another")
+        node[parts[-1]] = value
     return _dump(tree, indent=0)
 
 
@@ -57,26 +76,47 @@ def load_config(
 ) -> T:
     """Loads ``schema`` from a YAML file (or text), then applies overrides.
 
+    Each override is its own layer, so that an error names its key.
+
     Raises:
-        ConfigError: a missing file, an unknown key or a value of the wrong
-            type, with a one-line message that names it.
+        ConfigError: a missing file, bad YAML, an unknown key or a value of
+            the wrong type, with a one-line message that names it.
     """
+    source = "scenario"
     if filename is not None:
         path = Path(filename)
         if not path.is_file():
             raise ConfigError(f"scenario file not found: {path}")
-        data = path.read_text()
+        try:
+            data = path.read_text()
+        except (OSError, UnicodeDecodeError) as e:
+            raise ConfigError(f"{path}: cannot be read ({e})") from None
+        source = str(path)
     config = schema()
-    layers = [data or ""]
+    layers = [(source, data or "")]
     if overrides:
-        layers.append(overrides_to_yaml(overrides))
-    for layer in layers:
+        overrides_to_yaml(overrides)  # Checks the form of all of them.
+        layers += [
+            (split_override(item)[0], overrides_to_yaml([item]))
+            for item in overrides
+        ]
+    for name, layer in layers:
         if not layer.strip():
             continue
         try:
             config = yaml_load_typed(data=layer, defaults=config)
-        except (RuntimeError, ValueError, TypeError) as e:
-            raise ConfigError(_first_line(e)) from None
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            where = f" at line {mark.line + 1}" if mark is not None else ""
+            problem = getattr(e, "problem", None) or type(e).__name__
+            raise ConfigError(
+                f"{name}: not valid YAML{where} ({problem})"
+            ) from None
+        except (RuntimeError, ValueError, TypeError, AttributeError) as e:
+            message = _first_line(e)
+            if name != "scenario":
+                message = f"{name}: {message}"
+            raise ConfigError(message) from None
     return config
 
 

@@ -2,6 +2,7 @@
 source tree (issue 15)."""
 
 import os
+import shutil
 import subprocess
 import sys
 import venv
@@ -25,6 +26,16 @@ def _run(args, **kwargs):
 def wheel(tmp_path_factory):
     if not (REPO / "pyproject.toml").is_file():
         pytest.skip("needs the source tree")
+    # Built from a copy, so that setuptools' build/ stays out of the tree.
+    src = tmp_path_factory.mktemp("src") / "push_servo_src"
+    shutil.copytree(
+        REPO,
+        src,
+        symlinks=True,
+        ignore=shutil.ignore_patterns(
+            ".git", "build", "out", "*.egg-info", "__pycache__", ".*_cache"
+        ),
+    )
     out = tmp_path_factory.mktemp("wheel")
     result = _run(
         [
@@ -37,7 +48,7 @@ def wheel(tmp_path_factory):
             "--disable-pip-version-check",
             "-w",
             str(out),
-            str(REPO),
+            str(src),
         ]
     )
     assert result.returncode == 0, result.stderr

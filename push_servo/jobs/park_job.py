@@ -24,7 +24,11 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    scenario = load_scenario(filename=args.scenario, overrides=args.overrides)
+    scenario = load_scenario(
+        filename=args.scenario,
+        overrides=args.overrides,
+        run_key="park.max_time",
+    )
     meshcat = make_meshcat(host=args.meshcat_host) if args.record else None
     episode = run_park_episode(
         scenario=scenario, duration=args.duration, meshcat=meshcat

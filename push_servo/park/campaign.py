@@ -1,6 +1,8 @@
 """The seeded parking campaign of issue 5: random scenarios and verdicts.
 
-``campaign_scenario(seed=...)`` draws one scenario:
+``campaign_scenario(seed=..., base=...)`` draws one scenario from the
+distribution ``base.campaign`` names (``CampaignConfig.kind``, one of
+``DISTRIBUTIONS``). ``default``, with its default parameters:
 
 - the box starts ``d ~ U[0.10, 0.30]`` m from its goal (the default goal),
   on the arms' side of it (bearing ``U[-20, 20]`` deg from the goal
@@ -22,14 +24,15 @@ import math
 
 import numpy as np
 
-from push_servo.scene.scenario import Scenario
+from push_servo.scene.scenario import CampaignConfig, Scenario
 
-OFFSET_M = (0.10, 0.30)
-BEARING_DEG = 20.0
-YAW_DEG = 45.0
-HEAD_SHIFT_M = 0.10
-HEAD_TURN_DEG = 5.0
-FOCAL_SCALE = (0.8, 1.2)
+_DEFAULT = CampaignConfig()
+OFFSET_M = tuple(_DEFAULT.offset_m)
+BEARING_DEG = _DEFAULT.bearing_deg
+YAW_DEG = _DEFAULT.yaw_deg
+HEAD_SHIFT_M = _DEFAULT.head_shift_m
+HEAD_TURN_DEG = _DEFAULT.head_turn_deg
+FOCAL_SCALE = tuple(_DEFAULT.focal_scale)
 
 
 def _rotate(v, axis, angle):
@@ -45,13 +48,23 @@ def _rotate(v, axis, angle):
 def campaign_scenario(
     *, seed: int, base: Scenario | None = None
 ) -> tuple[Scenario, dict]:
-    """One random scenario and the values drawn (see the module note)."""
+    """One random scenario and the values drawn, by the distribution
+    ``base.campaign.kind`` (see the module note)."""
+    base = base or Scenario()
+    draw = DISTRIBUTIONS[base.campaign.kind]
+    return draw(seed=seed, base=base, config=base.campaign)
+
+
+def draw_default(
+    *, seed: int, base: Scenario, config: CampaignConfig
+) -> tuple[Scenario, dict]:
+    """The ``default`` distribution (issue 5; see the module note)."""
     rng = np.random.default_rng(seed)
-    scenario = dc.replace(base or Scenario(), seed=int(seed))
+    scenario = dc.replace(base, seed=int(seed))
     gx, gy, gyaw = scenario.box.goal
-    d = rng.uniform(*OFFSET_M)
-    bearing = math.radians(rng.uniform(-BEARING_DEG, BEARING_DEG))
-    dyaw = rng.uniform(-YAW_DEG, YAW_DEG)
+    d = rng.uniform(*config.offset_m)
+    bearing = math.radians(rng.uniform(-config.bearing_deg, config.bearing_deg))
+    dyaw = rng.uniform(-config.yaw_deg, config.yaw_deg)
     start = [
         gx - d * math.cos(bearing),
         gy - d * math.sin(bearing),
@@ -60,17 +73,17 @@ def campaign_scenario(
     scenario.box = dc.replace(scenario.box, start=start)
     head = scenario.stereo_head
     while True:
-        shift = rng.uniform(-HEAD_SHIFT_M, HEAD_SHIFT_M, 3)
-        if np.linalg.norm(shift) <= HEAD_SHIFT_M:
+        shift = rng.uniform(-config.head_shift_m, config.head_shift_m, 3)
+        if np.linalg.norm(shift) <= config.head_shift_m:
             break
     position = np.asarray(head.position, float) + shift
     view = np.asarray(head.look_at, float) - head.position
     axis = np.cross(view, rng.normal(size=3))
     axis /= np.linalg.norm(axis)
-    turn = math.radians(rng.uniform(0.0, HEAD_TURN_DEG))
+    turn = math.radians(rng.uniform(0.0, config.head_turn_deg))
     look_at = position + _rotate(view, axis, turn)
-    roll = rng.uniform(-HEAD_TURN_DEG, HEAD_TURN_DEG)
-    focal = head.focal_px * rng.uniform(*FOCAL_SCALE)
+    roll = rng.uniform(-config.head_turn_deg, config.head_turn_deg)
+    focal = head.focal_px * rng.uniform(*config.focal_scale)
     scenario.stereo_head = dc.replace(
         head,
         position=position.tolist(),
@@ -90,6 +103,10 @@ def campaign_scenario(
         "focal_px": focal,
     }
     return scenario, drawn
+
+
+# campaign.kind -> draw(seed=, base=, config=) -> (scenario, drawn).
+DISTRIBUTIONS = {"default": draw_default}
 
 
 def failure_reason(report: dict) -> str | None:

@@ -16,6 +16,7 @@ from pydrake.systems.sensors import CameraConfig
 
 from push_servo import resources
 from push_servo.config_io import ConfigError, load_config
+from push_servo.scene.checks import check_fields
 
 # The scenario files (package data, see push_servo.resources).
 DIAGRAMS_DIR = resources.diagrams_dir()
@@ -317,6 +318,26 @@ class ParkConfig:
 
 
 @dc.dataclass
+class CampaignConfig:
+    """The scenario distribution of ``push-servo campaign``: ``kind`` names
+    a draw of ``push_servo.park.campaign.DISTRIBUTIONS``; the other fields
+    are its parameters. ``default`` (issue 5): the box starts
+    ``U[offset_m]`` from its goal on the arms' side (bearing within
+    ``bearing_deg``), its yaw ``U[-yaw_deg, yaw_deg]`` off; the stereo head
+    moves by up to ``head_shift_m`` (uniform in a ball), turns by up to
+    ``head_turn_deg`` (and rolls by as much) and its focal length is
+    scaled by ``U[focal_scale]``. Each episode draws from its seed."""
+
+    kind: str = "default"
+    offset_m: list[float] = dc.field(default_factory=lambda: [0.10, 0.30])
+    bearing_deg: float = 20.0
+    yaw_deg: float = 45.0
+    head_shift_m: float = 0.10
+    head_turn_deg: float = 5.0
+    focal_scale: list[float] = dc.field(default_factory=lambda: [0.8, 1.2])
+
+
+@dc.dataclass
 class Scenario:
     """One episode: the scene, the sensors and how long to simulate."""
 
@@ -335,20 +356,25 @@ class Scenario:
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     track: TrackConfig = dc.field(default_factory=TrackConfig)
     park: ParkConfig = dc.field(default_factory=ParkConfig)
+    campaign: CampaignConfig = dc.field(default_factory=CampaignConfig)
     duration: float = 5.0
     seed: int = 0
 
 
 def load_scenario(
-    *, filename: str | Path | None = None, overrides: list[str] | None = None
+    *,
+    filename: str | Path | None = None,
+    overrides: list[str] | None = None,
+    run_key: str = "duration",
 ) -> Scenario:
-    """Loads a scenario file (the default one if None) with overrides."""
+    """Loads a scenario file (the default one if None) with overrides and
+    checks it (``check_scenario``; ``run_key`` bounds the run)."""
     scenario = load_config(
         schema=Scenario,
         filename=DEFAULT_SCENARIO if filename is None else filename,
         overrides=overrides,
     )
-    check_scenario(scenario=scenario)
+    check_scenario(scenario=scenario, run_key=run_key)
     return scenario
 
 
@@ -359,19 +385,18 @@ _CHOICES = {
 }
 
 
-def check_scenario(*, scenario: Scenario) -> None:
-    """Raises ConfigError (one line) for a value outside its choices."""
+def check_scenario(*, scenario: Scenario, run_key: str = "duration") -> None:
+    """Raises ConfigError (one line naming the key) for a bad field: a
+    value outside its choices, or any check of
+    :func:`push_servo.scene.checks.check_fields` (lengths, signs, finite
+    numbers, camera intrinsics, event times within ``run_key``, P1's gain
+    conditions)."""
     for key, choices in _CHOICES.items():
         value = scenario
         for name in key.split("."):
-            value = getattr(value, name)
-        if value not in choices:
+            value = getattr(value, name, None)
+        if value is not None and value not in choices:
             raise ConfigError(
                 f"{key}: {value!r} is not one of {', '.join(choices)}"
             )
-    for i, zoom in enumerate(scenario.stereo_head.zooms):
-        if not (zoom.focal_scale > 0.0 and zoom.duration >= 0.0):
-            raise ConfigError(
-                f"stereo_head.zooms[{i}]: focal_scale must be > 0 and "
-                f"duration >= 0 (got {zoom.focal_scale}, {zoom.duration})"
-            )
+    check_fields(scenario=scenario, run_key=run_key)

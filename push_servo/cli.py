@@ -21,6 +21,7 @@ COMMANDS = {
     "track": "push_servo.jobs.track_job",
     "kinematic": "push_servo.jobs.kinematic_job",
     "park": "push_servo.jobs.park_job",
+    "campaign": "push_servo.jobs.campaign_job",
 }
 
 

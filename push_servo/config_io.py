@@ -112,8 +112,12 @@ def load_config(
             raise ConfigError(
                 f"{name}: not valid YAML{where} ({problem})"
             ) from None
-        except (RuntimeError, ValueError, TypeError, AttributeError) as e:
+        except Exception as e:  # Drake's typed loader: one line.
             message = _first_line(e)
+            if isinstance(e, AssertionError | KeyError | IndexError):
+                message = (
+                    f"the value does not fit the schema's type ({message})"
+                )
             if name != "scenario":
                 message = f"{name}: {message}"
             raise ConfigError(message) from None

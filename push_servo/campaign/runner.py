@@ -154,18 +154,33 @@ def _ignore_sigint():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _failed(seed: int, error: BaseException) -> dict:
+    """The record of an episode whose task itself failed (a worker that
+    died, an error outside ``run_episode``)."""
+    return {
+        "seed": int(seed),
+        "drawn": None,
+        "error": f"{type(error).__name__}: {' '.join(str(error).split())}",
+    }
+
+
 def _run_local(*, calls, jobs: int, episode: Callable, on_report) -> None:
     executor = ProcessPoolExecutor(
         max_workers=jobs,
         mp_context=get_context("spawn"),
         initializer=_ignore_sigint,
     )
-    pending = {executor.submit(episode, **kwargs) for kwargs in calls}
+    seeds = {executor.submit(episode, **kw): kw["seed"] for kw in calls}
+    pending = set(seeds)
     try:
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                on_report(future.result())
+                error = future.exception()
+                if error is None:
+                    on_report(future.result())
+                else:
+                    on_report(_failed(seeds[future], error))
     except BaseException:
         for future in pending:
             future.cancel()
@@ -198,12 +213,17 @@ def _run_ray(
         ray.init(num_cpus=jobs, **options)
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(_ray_episode)
-        pending = [task.remote(episode, kwargs) for kwargs in calls]
+        seeds = {task.remote(episode, kw): kw["seed"] for kw in calls}
+        pending = list(seeds)
         try:
             while pending:
                 done, pending = ray.wait(pending, num_returns=1)
                 for ref in done:
-                    on_report(ray.get(ref))
+                    try:
+                        report = ray.get(ref)
+                    except Exception as e:  # The task failed: recorded.
+                        report = _failed(seeds[ref], e)
+                    on_report(report)
         except BaseException:
             for ref in pending:
                 ray.cancel(ref, force=True)

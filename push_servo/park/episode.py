@@ -1,7 +1,7 @@
 """One parking episode: build, simulate until done, score (ground truth).
 
-``run_park_episode`` is what ``push-servo park`` and the campaign
-(``benchmarks/park_campaign.py``) run. The report reads ground truth (the
+``run_park_episode`` is what ``push-servo park`` and ``push-servo
+campaign`` (``push_servo.campaign``) run. The report reads ground truth (the
 box's pose, the plant's contacts) for scoring only; nothing of it reaches
 the controller.
 """

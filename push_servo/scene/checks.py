@@ -211,10 +211,11 @@ def _check_times(c: _Checker, key: str, steps, *, end: float, run_key: str):
         if step.time < 0.0:
             c.fail(k, "must be >= 0", step.time)
         if step.time < last:
+            end_of = "the end of " if hasattr(step, "duration") else ""
             c.fail(
                 k,
-                f"must not be before {key}[{i - 1}] ({last} s): list them "
-                "in time order",
+                f"must not be before {end_of}{key}[{i - 1}] ({last} s): list "
+                "them in time order",
                 step.time,
             )
         if step.time > end:

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from campaign_fakes import fake_episode, raising_episode
 
-from push_servo.campaign.runner import run_campaign, run_episode
+from push_servo.campaign.runner import Progress, run_campaign, run_episode
 from push_servo.cli import main
 
 # 2 episodes of 1 s simulated: the build, the first images, the plan.
@@ -232,3 +232,21 @@ def test_benchmark_script_is_a_thin_call_of_the_command():
         "--episodes",
         "20",
     ]
+
+
+def test_progress_is_a_bar_on_a_terminal_else_a_line_per_episode(capsys):
+    reports = [fake_episode(seed=1, scenario_yaml="", overrides=[])]
+    reports.append({"seed": 2, "drawn": None, "error": "RuntimeError: x"})
+    bar = Progress(total=2, tty=True)
+    for report in reports:
+        bar.update(report)
+    bar.close()
+    captured = capsys.readouterr()
+    assert "2/2" in captured.err and "ok=1" in captured.err
+    assert "errors=1" in captured.err and captured.out == ""
+    lines = Progress(total=2, tty=False)
+    for report in reports:
+        lines.update(report)
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("[1/2] seed 1: ok") and len(out) == 2
+    assert out[1].startswith("[2/2] seed 2: ERROR RuntimeError: x")

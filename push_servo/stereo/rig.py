@@ -145,8 +145,8 @@ def perturb_rig(*, rig, error, rng, principal_point_error=None):
     Each focal length, each principal-point coordinate (of both cameras) and
     the baseline length are multiplied by an independent factor 1 + u, with
     u uniform in [-error, error]. The relative orientation R_ClCr and the
-    baseline direction are kept (design.md: "a nominal stereo-rig model
-    (intrinsics and baseline, deliberately off by a configurable error)").
+    baseline direction are kept (docs/architecture.md: the controller has
+    a nominal stereo rig, off by a configurable error).
 
     Beware: a relative error of the principal point is a large error in
     pixels (1 % of cx = 320 px is 3.2 px, independently in each camera),

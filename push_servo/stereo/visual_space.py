@@ -276,7 +276,7 @@ def predict_visual_position(*, X_s_measured, J_s, qdot, dt):
     """First-order prediction of X_s between camera frames (eq. 13).
 
     X_s(t_k + dt) ~= X_s(t_k) + J_s qdot dt, used by the faster torque loop
-    between two 25 Hz measurements (design.md).
+    between two 25 Hz measurements.
     """
     X_s = np.asarray(X_s_measured, dtype=float)
     return X_s + (np.asarray(J_s, dtype=float) @ np.asarray(qdot)) * dt

@@ -85,9 +85,10 @@ def test_torques_never_exceed_the_effort_limits(run):
 
 
 def test_controller_inputs_are_the_allowed_signals(run):
-    # The uncalibrated boundary (design.md): the controller reads its arm's
-    # state, the stereo visual space (from the tool features and its own
-    # forward kinematics) and the visual target; no ground-truth pose.
+    # The uncalibrated boundary (docs/architecture.md): the controller
+    # reads its arm's state, the stereo visual space (from the tool
+    # features and its own forward kinematics) and the visual target; no
+    # ground-truth pose.
     diagram = run.built.diagram
     sources = {
         (dst.get_name(), dst.get_input_port(i).get_name()): (

@@ -65,7 +65,7 @@ def test_local_campaign_writes_episodes_summary_table_plot(local_run):
 
 
 def test_ray_campaign_gives_the_local_pool_s_episodes(local_run, tmp_path):
-    pytest.importorskip("ray")
+    import ray  # noqa: F401  (the test extra installs it: no skip)
     out = tmp_path / "ray"
     args = ["campaign", "--episodes", "2", "--jobs", "1", "--engine", "ray"]
     assert main([*args, "--out", str(out), *SHORT]) == 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses as dc
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -19,6 +21,22 @@ from push_servo.stereo.visual_space import (
     virtual_depths,
     visual_position,
 )
+
+
+@dc.dataclass(frozen=True)
+class RotationEstimatorParams:
+    """The sliding window of the online R_ClW estimate (P2 eq. 15), as
+    :class:`StereoVisualSpace` takes them (see there); the defaults are its
+    own (the park controller's)."""
+
+    min_spread: float = 0.01
+    min_pairs: int = 20
+    min_separation: float = 0.0
+    max_residual: float = 0.02
+    keep_on_reset: int = 3
+
+
+_DEFAULT_ESTIMATOR = RotationEstimatorParams()
 
 
 class StereoVisualSpace(LeafSystem):
@@ -91,12 +109,12 @@ class StereoVisualSpace(LeafSystem):
         period=1.0 / 25.0,
         offset=0.0,
         window_length=50,
-        min_spread=0.01,
-        min_pairs=20,
-        min_separation=0.0,
+        min_spread=_DEFAULT_ESTIMATOR.min_spread,
+        min_pairs=_DEFAULT_ESTIMATOR.min_pairs,
+        min_separation=_DEFAULT_ESTIMATOR.min_separation,
         initial_R_ClW=None,
-        max_residual=0.02,
-        keep_on_reset=3,
+        max_residual=_DEFAULT_ESTIMATOR.max_residual,
+        keep_on_reset=_DEFAULT_ESTIMATOR.keep_on_reset,
     ):
         super().__init__()
         if window_length < 3:

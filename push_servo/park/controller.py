@@ -10,7 +10,8 @@ crosses the boundary; ``tests/park/test_park_boundary.py`` asserts it.
 
 Inside (design.md's data flow): BoxFeatures and ToolFeatures on both
 images -> PushSupervisor (plan, phases) with PolarController (P1 eq. 6,
-24-25, 42-44) and PusherAllocation (P1 eq. 5, 65-67) -> per arm:
+24-25, 42-44) and PusherAllocation (P1 eq. 5, 65-67) -> per arm, the
+visual servo of ``control.visual_servo.AddVisualServo``:
 ToolPointKinematics + StereoVisualSpace (P2 sec. II, eq. 15) ->
 AdaptiveVisualTorqueController (P2 sec. III) -> torques.
 """
@@ -18,15 +19,12 @@ AdaptiveVisualTorqueController (P2 sec. III) -> torques.
 import dataclasses as dc
 
 import numpy as np
-from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.config_io import ConfigError
-from push_servo.control.adaptive_controller import (
-    AdaptiveVisualTorqueController,
-)
-from push_servo.control.tool_kinematics import ToolPointKinematics
+from push_servo.control.nominal_arm import NominalServo
+from push_servo.control.visual_servo import SIDES, AddVisualServo
 from push_servo.park.supervisor import (
     PushSupervisor,
     SupervisorModels,
@@ -39,41 +37,19 @@ from push_servo.perception.box_detection import (
 from push_servo.perception.box_features import BoxFeatures
 from push_servo.perception.fiducials import TargetTransfer, detect_fiducials
 from push_servo.perception.tool_features import ToolFeatures
-from push_servo.perception.validity import AllValid
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.pusher_allocation import PusherAllocation
 from push_servo.scene.box_model import patch_square_in_face
 from push_servo.scene.scenario import ParkConfig
-from push_servo.stereo.rig import StereoRig
-from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
-from push_servo.stereo.visual_space import VirtualCameras
-
-SIDES = ("left", "right")
 
 
 @dc.dataclass
-class NominalArm:
-    """One arm as its controller knows it."""
+class NominalModels(NominalServo):
+    """Everything the controller is given instead of calibration: the
+    visual servo's nominal models (``NominalServo``) and the box's rough
+    top-face size."""
 
-    name: str
-    plant: MultibodyPlant
-    theta_hat0: np.ndarray
-    q_nominal: np.ndarray
-    R_ClB_guess: np.ndarray
-
-
-@dc.dataclass
-class NominalModels:
-    """Everything the controller is given instead of calibration."""
-
-    rig: StereoRig
-    cameras: VirtualCameras
-    arms: list[NominalArm]
     box_size: tuple[float, float]
-    camera_period: float
-    camera_offset: float
-    torque_period: float
-    rotation_window: int = 40
 
 
 class TargetNotFound(ConfigError):
@@ -250,96 +226,37 @@ def BuildParkController(
 
     for arm in nominal.arms:
         n = arm.name
-        marker_valid = builder.AddSystem(AllValid(num_inputs=2))
-        marker_valid.set_name(f"{n}_marker_valid")
-        for i, side in enumerate(SIDES):
+        servo = AddVisualServo(builder, arm=arm, nominal=nominal)
+        for side in SIDES:
             builder.Connect(
                 tools[side].GetOutputPort(f"{n}_marker_valid"),
-                marker_valid.get_input_port(i),
+                servo.pixel_valid[side],
             )
-        fk = builder.AddSystem(ToolPointKinematics(plant=arm.plant))
-        fk.set_name(f"{n}_tool_point_kinematics")
-        state = builder.ExportInput(fk.get_input_port(), f"{n}_state")
-        stereo = builder.AddSystem(
-            StereoVisualSpace(
-                rig=nominal.rig,
-                cameras=nominal.cameras,
-                period=period,
-                offset=offset + 0.001,
-                window_length=nominal.rotation_window,
-                initial_R_ClW=arm.R_ClB_guess,
+        state = builder.ExportInput(servo.state[0], f"{n}_state")
+        for port in servo.state[1:]:
+            builder.ConnectInput(state, port)
+        for side in SIDES:
+            builder.Connect(
+                tools[side].GetOutputPort(f"{n}_marker"), servo.pixel[side]
             )
-        )
-        stereo.set_name(f"{n}_stereo_visual_space")
-        builder.Connect(
-            tools["left"].GetOutputPort(f"{n}_marker"),
-            stereo.GetInputPort("left_pixel"),
-        )
-        builder.Connect(
-            tools["right"].GetOutputPort(f"{n}_marker"),
-            stereo.GetInputPort("right_pixel"),
-        )
-        builder.Connect(
-            marker_valid.get_output_port(), stereo.GetInputPort("pixel_valid")
-        )
-        builder.Connect(fk.get_output_port(), stereo.GetInputPort("p_WT"))
         builder.Connect(
             tools["left"].GetOutputPort(f"{n}_marker"),
             supervisor.GetInputPort(f"marker_pixel_{n}"),
         )
         builder.Connect(
-            marker_valid.get_output_port(),
-            supervisor.GetInputPort(f"marker_valid_{n}"),
+            servo.marker_valid, supervisor.GetInputPort(f"marker_valid_{n}")
         )
-        builder.Connect(
-            stereo.GetOutputPort("p_ClT"), supervisor.GetInputPort(f"p_ClT_{n}")
-        )
-        servo_valid = builder.AddSystem(AllValid(num_inputs=2))
-        servo_valid.set_name(f"{n}_servo_enable")
-        builder.Connect(
-            stereo.GetOutputPort("valid"), servo_valid.get_input_port(0)
-        )
-        builder.Connect(
-            supervisor.GetOutputPort(f"enable_{n}"),
-            servo_valid.get_input_port(1),
-        )
-        controller = builder.AddSystem(
-            AdaptiveVisualTorqueController(
-                plant=arm.plant,
-                model_instance=arm.plant.GetModelInstanceByName(n),
-                frame_F=arm.plant.GetFrameByName("marker"),
-                p_FT=(0.0, 0.0, 0.0),
-                period=nominal.torque_period,
-                theta_hat_initial=arm.theta_hat0,
-                q_nominal=arm.q_nominal,
-            )
-        )
-        controller.set_name(f"{n}_adaptive_controller")
-        builder.ConnectInput(state, controller.GetInputPort("arm_state"))
-        builder.Connect(
-            stereo.GetOutputPort("X_s"), controller.GetInputPort("X_s")
-        )
-        builder.Connect(
-            servo_valid.get_output_port(), controller.GetInputPort("X_s_valid")
-        )
-        builder.Connect(
-            stereo.GetOutputPort("J_img"), controller.GetInputPort("J_img")
-        )
-        builder.Connect(
-            supervisor.GetOutputPort(f"X_sd_{n}"),
-            controller.GetInputPort("X_sd"),
-        )
-        builder.Connect(
-            supervisor.GetOutputPort(f"Xdot_sd_{n}"),
-            controller.GetInputPort("Xdot_sd"),
-        )
-        builder.ExportOutput(controller.GetOutputPort("tau"), f"{n}_torque")
+        builder.Connect(servo.p_ClT, supervisor.GetInputPort(f"p_ClT_{n}"))
+        builder.Connect(supervisor.GetOutputPort(f"enable_{n}"), servo.enable)
+        builder.Connect(supervisor.GetOutputPort(f"X_sd_{n}"), servo.X_sd)
+        builder.Connect(supervisor.GetOutputPort(f"Xdot_sd_{n}"), servo.Xdot_sd)
+        builder.ExportOutput(servo.tau, f"{n}_torque")
         builder.ExportOutput(
             tools["left"].GetOutputPort(f"{n}_marker"), f"{n}_marker"
         )
-        builder.ExportOutput(stereo.GetOutputPort("X_s"), f"{n}_X_s")
+        builder.ExportOutput(servo.X_s, f"{n}_X_s")
         builder.ExportOutput(supervisor.GetOutputPort(f"X_sd_{n}"), f"{n}_X_sd")
-        builder.ExportOutput(stereo.GetOutputPort("R_ClW"), f"{n}_R_ClB")
+        builder.ExportOutput(servo.R_ClW, f"{n}_R_ClB")
 
     builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
     for name in ("polar_state", "object_velocity", "pushing_points"):

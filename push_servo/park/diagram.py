@@ -15,28 +15,11 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from pydrake.systems.sensors import ImageRgba8U
 
-from push_servo.control.regressor import perturb_parameters, true_parameters
+from push_servo.control.nominal_arm import NominalServo, make_nominal_servo
 from push_servo.park.contact_monitor import ContactMonitor
-from push_servo.park.controller import (
-    BuildParkController,
-    NominalArm,
-    NominalModels,
-)
-from push_servo.perception.sampling import camera_sampling
-from push_servo.scene.builder import (
-    AddMeshcat,
-    AddScene,
-    BuildSceneDiagram,
-    MakeArmControlPlant,
-    X_WBase,
-)
+from push_servo.park.controller import BuildParkController, NominalModels
+from push_servo.scene.builder import AddMeshcat, AddScene, BuildSceneDiagram
 from push_servo.scene.scenario import Scenario
-from push_servo.scene.stereo_head import camera_configs, stereo_camera_poses
-from push_servo.stereo.nominal_model import (
-    nominal_rig,
-    rotation_guess,
-    virtual_cameras,
-)
 
 LOG_PERIOD = 0.04
 
@@ -66,50 +49,10 @@ def make_nominal_models(
     *, scenario: Scenario, rng: np.random.Generator
 ) -> NominalModels:
     """The nominal models with the scenario's errors (see NominalModels)."""
-    head = scenario.stereo_head
-    rig = nominal_rig(config=head, error=scenario.controller.rig_error, rng=rng)
-    X_WL, _ = stereo_camera_poses(config=head)
-    arms = []
-    for arm in scenario.arms:
-        plant = MakeArmControlPlant(arm_config=arm)
-        instance = plant.GetModelInstanceByName(arm.name)
-        theta = true_parameters(
-            plant=plant,
-            context=plant.CreateDefaultContext(),
-            model_instance=instance,
-        )
-        theta_hat0 = perturb_parameters(
-            theta=theta,
-            rng=rng,
-            error=scenario.controller.inertia_error,
-            num_bodies=plant.num_bodies() - 1,
-        )
-        X_WB = X_WBase(xy_yaw=arm.base_xy_yaw)
-        R_ClB = X_WL.rotation().inverse() @ X_WB.rotation()
-        arms.append(
-            NominalArm(
-                name=arm.name,
-                plant=plant,
-                theta_hat0=theta_hat0,
-                q_nominal=np.asarray(arm.q0, float),
-                R_ClB_guess=rotation_guess(
-                    R_true=R_ClB,
-                    error_deg=scenario.controller.rotation_prior_error_deg,
-                    rng=rng,
-                ).matrix(),
-            )
-        )
-    left, _ = camera_configs(config=head)
-    period, offset = camera_sampling(camera=left)
+    servo = make_nominal_servo(scenario=scenario, rng=rng)
     return NominalModels(
-        rig=rig,
-        cameras=virtual_cameras(rig=rig),
-        arms=arms,
+        **{f.name: getattr(servo, f.name) for f in dc.fields(NominalServo)},
         box_size=tuple(scenario.box.size[:2]),
-        camera_period=period,
-        camera_offset=offset,
-        torque_period=scenario.controller.torque_period,
-        rotation_window=scenario.controller.rotation_window,
     )
 
 

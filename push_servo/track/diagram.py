@@ -1,16 +1,17 @@
 """The P2 tracking diagram: one iiwa tracks a circle through the stereo
 head, with the adaptive visual torque controller (P2 sec. III-F).
 
-Data flow: stereo head -> ToolFeatures (left, right) -> StereoVisualSpace
-(triangulation, virtual cameras, online R_ClW) -> adaptive torque
-controller -> plant. The desired path comes from DesiredVisualTrajectory.
+Data flow: stereo head -> ToolFeatures (left, right) -> the arm's visual
+servo (``control.visual_servo.AddVisualServo``: StereoVisualSpace, i.e.
+triangulation, virtual cameras, online R_ClW -> adaptive torque
+controller) -> plant. The desired path comes from DesiredVisualTrajectory.
 """
 
 import dataclasses as dc
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
@@ -18,25 +19,21 @@ from push_servo.control.adaptive_controller import (
     AdaptiveGains,
     AdaptiveVisualTorqueController,
 )
-from push_servo.control.regressor import perturb_parameters, true_parameters
-from push_servo.control.tool_kinematics import ToolPointKinematics
+from push_servo.control.nominal_arm import make_nominal_servo, true_R_ClB
+from push_servo.control.visual_servo import SIDES, AddVisualServo
 from push_servo.perception.projected_markers import ProjectedMarkers
-from push_servo.perception.sampling import camera_sampling
 from push_servo.perception.tool_features import ToolFeatures
-from push_servo.perception.validity import AllValid
-from push_servo.scene.builder import AddMeshcat, AddScene, MakeArmControlPlant
+from push_servo.scene.builder import AddMeshcat, AddScene
 from push_servo.scene.scenario import Scenario
 from push_servo.scene.stereo_head import (
     camera_configs,
     head_camera_poses,
     intrinsic_matrix,
 )
-from push_servo.stereo.nominal_model import (
-    nominal_rig,
-    rotation_guess,
-    virtual_cameras,
+from push_servo.stereo.stereo_visual_space_system import (
+    RotationEstimatorParams,
+    StereoVisualSpace,
 )
-from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
 from push_servo.stereo.visual_reference import (
     DesiredVisualTrajectory,
     circle_path,
@@ -63,7 +60,7 @@ LOG_PERIOD = 0.01
 #   after a head move leaves 2 to 3 cm, so the window is reset at once;
 # - keep_on_reset = 1 keeps only that new pair: no pair of the old pose
 #   survives to spoil, or reset again, the next fit.
-ESTIMATOR_PARAMETERS = dict(
+ESTIMATOR_PARAMETERS = RotationEstimatorParams(
     min_separation=0.015,
     min_spread=0.006,
     min_pairs=10,
@@ -109,39 +106,27 @@ def BuildTrackDiagram(
     (arm,) = scene.arms
     head = scenario.stereo_head
     left_config, _ = camera_configs(config=head)
-    period, offset = camera_sampling(camera=left_config)
 
     # --- What the controller is given: nominal models, no calibration. ----
-    control_plant = MakeArmControlPlant(arm_config=arm.config)
-    control_arm = control_plant.GetModelInstanceByName(arm.config.name)
-    rig = nominal_rig(config=head, error=scenario.controller.rig_error, rng=rng)
-    cameras = virtual_cameras(rig=rig)
-    theta = true_parameters(
-        plant=control_plant,
-        context=control_plant.CreateDefaultContext(),
-        model_instance=control_arm,
-    )
-    theta_hat0 = perturb_parameters(
-        theta=theta,
-        rng=rng,
-        error=scenario.controller.inertia_error,
-        num_bodies=control_plant.num_bodies() - 1,
-    )
+    nominal = make_nominal_servo(scenario=scenario, rng=rng)
+    (nominal_arm,) = nominal.arms
+    rig, cameras = nominal.rig, nominal.cameras
+    period, offset = nominal.camera_period, nominal.camera_offset
+    # Ground truth used only to score.
+    R_ClB_true0 = true_R_ClB(head=head, arm=arm.config)
 
-    # Ground truth used only to make the rough rotation prior and to score.
-    X_WB = plant.GetFrameByName(
-        "iiwa_link_0", arm.iiwa
-    ).GetFixedPoseInBodyFrame()
-    X_WB = RigidTransform(X_WB)
-    from push_servo.scene.stereo_head import stereo_camera_poses
-
-    X_WL0, _ = stereo_camera_poses(config=head)
-    R_ClB_true0 = X_WL0.rotation().inverse() @ X_WB.rotation()
-    R_prior = rotation_guess(
-        R_true=R_ClB_true0,
-        error_deg=scenario.controller.rotation_prior_error_deg,
-        rng=rng,
+    # --- P2 sec. II-III: the visual servo of the arm. ----------------------
+    servo = AddVisualServo(
+        builder,
+        arm=nominal_arm,
+        nominal=nominal,
+        estimator=ESTIMATOR_PARAMETERS,
+        gains=CONTROLLER_GAINS,
+        with_enable=False,
     )
+    for port in servo.state:
+        builder.Connect(plant.get_state_output_port(arm.iiwa), port)
+    builder.Connect(servo.tau, plant.get_actuation_input_port(arm.iiwa))
 
     # --- Features. ---------------------------------------------------------
     name = arm.config.name
@@ -165,54 +150,28 @@ def BuildTrackDiagram(
         builder.Connect(
             scene.head_mount.GetOutputPort("X_WH"), markers.get_input_port(1)
         )
-        left_pixel = markers.GetOutputPort("left_pixel")
-        right_pixel = markers.GetOutputPort("right_pixel")
-        pixel_valid = markers.GetOutputPort("valid")
+        for side in SIDES:
+            builder.Connect(
+                markers.GetOutputPort(f"{side}_pixel"), servo.pixel[side]
+            )
+            # One flag for both images.
+            builder.Connect(
+                markers.GetOutputPort("valid"), servo.pixel_valid[side]
+            )
     else:
-        features = {}
-        for side in ("left", "right"):
-            system = builder.AddSystem(
+        for side in SIDES:
+            features = builder.AddSystem(
                 ToolFeatures(names=[name], period=period, offset=offset)
             )
-            system.set_name(f"{side}_tool_features")
-            builder.Connect(scene.images[side], system.get_input_port())
-            features[side] = system
-        both = builder.AddSystem(AllValid(num_inputs=2))
-        both.set_name("marker_valid")
-        for i, side in enumerate(("left", "right")):
+            features.set_name(f"{side}_tool_features")
+            builder.Connect(scene.images[side], features.get_input_port())
             builder.Connect(
-                features[side].GetOutputPort(f"{name}_marker_valid"),
-                both.get_input_port(i),
+                features.GetOutputPort(f"{name}_marker"), servo.pixel[side]
             )
-        left_pixel = features["left"].GetOutputPort(f"{name}_marker")
-        right_pixel = features["right"].GetOutputPort(f"{name}_marker")
-        pixel_valid = both.get_output_port()
-
-    # --- The robot's own kinematics of the tool point. ---------------------
-    tool_fk = builder.AddSystem(ToolPointKinematics(plant=control_plant))
-    tool_fk.set_name("tool_point_kinematics")
-    builder.Connect(
-        plant.get_state_output_port(arm.iiwa), tool_fk.get_input_port()
-    )
-
-    # --- P2 sec. II: the 3-D visual space. ---------------------------------
-    window = scenario.controller.rotation_window
-    stereo = builder.AddSystem(
-        StereoVisualSpace(
-            rig=rig,
-            cameras=cameras,
-            period=period if scenario.controller.estimate_rotation else 1e6,
-            offset=offset + 0.001,
-            window_length=window,
-            initial_R_ClW=R_prior.matrix(),
-            **ESTIMATOR_PARAMETERS,
-        )
-    )
-    stereo.set_name("stereo_visual_space")
-    builder.Connect(left_pixel, stereo.GetInputPort("left_pixel"))
-    builder.Connect(right_pixel, stereo.GetInputPort("right_pixel"))
-    builder.Connect(pixel_valid, stereo.GetInputPort("pixel_valid"))
-    builder.Connect(tool_fk.get_output_port(), stereo.GetInputPort("p_WT"))
+            builder.Connect(
+                features.GetOutputPort(f"{name}_marker_valid"),
+                servo.pixel_valid[side],
+            )
 
     # --- The task: the circle, seen through the true head. -----------------
     p_Wd_world = circle_path(
@@ -239,51 +198,18 @@ def BuildTrackDiagram(
     )
     builder.Connect(head_sampled.get_output_port(), reference.get_input_port())
 
-    # --- P2 sec. III: the adaptive torque controller. ----------------------
-    controller = builder.AddSystem(
-        AdaptiveVisualTorqueController(
-            plant=control_plant,
-            model_instance=control_arm,
-            frame_F=control_plant.GetFrameByName("marker"),
-            p_FT=(0.0, 0.0, 0.0),
-            period=scenario.controller.torque_period,
-            gains=CONTROLLER_GAINS,
-            theta_hat_initial=theta_hat0,
-            q_nominal=arm.config.q0,
-        )
-    )
-    controller.set_name(f"{name}_adaptive_controller")
-    builder.Connect(
-        plant.get_state_output_port(arm.iiwa),
-        controller.GetInputPort("arm_state"),
-    )
-    builder.Connect(stereo.GetOutputPort("X_s"), controller.GetInputPort("X_s"))
-    builder.Connect(
-        stereo.GetOutputPort("valid"), controller.GetInputPort("X_s_valid")
-    )
-    builder.Connect(
-        stereo.GetOutputPort("J_img"), controller.GetInputPort("J_img")
-    )
-    builder.Connect(
-        reference.GetOutputPort("X_sd"), controller.GetInputPort("X_sd")
-    )
-    builder.Connect(
-        reference.GetOutputPort("Xdot_sd"), controller.GetInputPort("Xdot_sd")
-    )
-    builder.Connect(
-        controller.GetOutputPort("tau"),
-        plant.get_actuation_input_port(arm.iiwa),
-    )
+    builder.Connect(reference.GetOutputPort("X_sd"), servo.X_sd)
+    builder.Connect(reference.GetOutputPort("Xdot_sd"), servo.Xdot_sd)
 
     logs = {}
     for key, port in {
         "arm_state": plant.get_state_output_port(arm.iiwa),
-        "X_s": stereo.GetOutputPort("X_s"),
-        "valid": stereo.GetOutputPort("valid"),
-        "R_ClW": stereo.GetOutputPort("R_ClW"),
+        "X_s": servo.X_s,
+        "valid": servo.valid,
+        "R_ClW": servo.R_ClW,
         "X_sd": reference.GetOutputPort("X_sd"),
         "p_Wd": reference.GetOutputPort("p_Wd"),
-        "tau": controller.GetOutputPort("tau"),
+        "tau": servo.tau,
     }.items():
         logs[key] = LogVectorOutput(port, builder, LOG_PERIOD)
         logs[key].set_name(f"log_{key}")
@@ -300,8 +226,8 @@ def BuildTrackDiagram(
         scenario=scenario,
         plant=plant,
         arm=arm,
-        controller=controller,
-        stereo=stereo,
+        controller=servo.controller,
+        stereo=servo.stereo,
         logs=logs,
         visualizer=visualizer,
         R_ClB_true0=R_ClB_true0,

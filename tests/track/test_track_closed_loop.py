@@ -104,16 +104,16 @@ def test_controller_inputs_are_the_allowed_signals(run):
     assert feeds["arm_state"][0] == "plant"
     assert feeds["arm_state"][1].endswith("iiwa_left_state")
     for port in ("X_s", "X_s_valid", "J_img"):
-        assert feeds[port][0] == "stereo_visual_space"
+        assert feeds[port][0] == "iiwa_left_stereo_visual_space"
     assert feeds["X_sd"][0] == "desired_visual_trajectory"
     stereo_inputs = {
         port: src
         for (dst, port), (src, _) in sources.items()
-        if dst == "stereo_visual_space"
+        if dst == "iiwa_left_stereo_visual_space"
     }
     assert stereo_inputs == {
         "left_pixel": "left_tool_features",
         "right_pixel": "right_tool_features",
-        "pixel_valid": "marker_valid",
-        "p_WT": "tool_point_kinematics",
+        "pixel_valid": "iiwa_left_marker_valid",
+        "p_WT": "iiwa_left_tool_point_kinematics",
     }

@@ -1,0 +1,138 @@
+"""The nominal models of the visual servo: what the bench gives a
+controller instead of calibration.
+
+:func:`make_nominal_servo` makes them from a scenario and its
+``controller`` section (``ControllerConfig``): the stereo rig off by
+``rig_error`` with its virtual cameras (``stereo.nominal_model``), and for
+each arm (:func:`make_nominal_arm`) its own kinematics, inertial parameters
+off by ``inertia_error`` and a rough guess of the camera-to-base rotation,
+``rotation_prior_error_deg`` off the truth; with them the servo's rates and
+switches (``torque_period``, ``rotation_window``, ``estimate_rotation``)
+and the cameras' sampling. Both the park and the track diagrams use it, so
+the random draws (rig, then per arm the inertia and the rotation prior)
+come in one order for both.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.math import RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+
+from push_servo.control.regressor import perturb_parameters, true_parameters
+from push_servo.perception.sampling import camera_sampling
+from push_servo.scene.builder import MakeArmControlPlant, X_WBase
+from push_servo.scene.scenario import (
+    ArmConfig,
+    ControllerConfig,
+    Scenario,
+    StereoHeadConfig,
+)
+from push_servo.scene.stereo_head import camera_configs, stereo_camera_poses
+from push_servo.stereo.nominal_model import (
+    nominal_rig,
+    rotation_guess,
+    virtual_cameras,
+)
+from push_servo.stereo.rig import StereoRig
+from push_servo.stereo.visual_space import VirtualCameras
+
+
+@dc.dataclass
+class NominalArm:
+    """One arm as its controller knows it."""
+
+    name: str
+    plant: MultibodyPlant
+    theta_hat0: np.ndarray
+    q_nominal: np.ndarray
+    R_ClB_guess: np.ndarray
+
+
+@dc.dataclass
+class NominalServo:
+    """What the visual servo of the arms is given instead of calibration:
+    the nominal stereo rig and its virtual cameras, the nominal arms, the
+    cameras' sampling (``camera_sampling``; timing is not calibration) and
+    the servo's settings of ``ControllerConfig``."""
+
+    rig: StereoRig
+    cameras: VirtualCameras
+    arms: list[NominalArm]
+    camera_period: float
+    camera_offset: float
+    torque_period: float
+    rotation_window: int
+    estimate_rotation: bool
+
+
+def true_R_ClB(*, head: StereoHeadConfig, arm: ArmConfig) -> RotationMatrix:
+    """Ground truth: the orientation of the arm's base frame in the left
+    camera frame at the head's initial pose (the bench uses it only to make
+    the rough prior; scoring reads it)."""
+    X_WL, _ = stereo_camera_poses(config=head)
+    X_WB = X_WBase(xy_yaw=arm.base_xy_yaw)
+    return X_WL.rotation().inverse() @ X_WB.rotation()
+
+
+def make_nominal_arm(
+    *,
+    arm: ArmConfig,
+    head: StereoHeadConfig,
+    config: ControllerConfig,
+    rng: np.random.Generator,
+) -> NominalArm:
+    """The arm's nominal model: its own kinematics (``MakeArmControlPlant``),
+    inertial parameters off by ``config.inertia_error`` and the rotation
+    prior ``config.rotation_prior_error_deg`` off (draws: inertia, then
+    rotation)."""
+    plant = MakeArmControlPlant(arm_config=arm)
+    theta = true_parameters(
+        plant=plant,
+        context=plant.CreateDefaultContext(),
+        model_instance=plant.GetModelInstanceByName(arm.name),
+    )
+    theta_hat0 = perturb_parameters(
+        theta=theta,
+        rng=rng,
+        error=config.inertia_error,
+        num_bodies=plant.num_bodies() - 1,
+    )
+    R_ClB_guess = rotation_guess(
+        R_true=true_R_ClB(head=head, arm=arm),
+        error_deg=config.rotation_prior_error_deg,
+        rng=rng,
+    )
+    return NominalArm(
+        name=arm.name,
+        plant=plant,
+        theta_hat0=theta_hat0,
+        q_nominal=np.asarray(arm.q0, float),
+        R_ClB_guess=R_ClB_guess.matrix(),
+    )
+
+
+def make_nominal_servo(
+    *, scenario: Scenario, rng: np.random.Generator
+) -> NominalServo:
+    """The nominal models of all the scenario's arms (draws: the rig, then
+    each arm in turn)."""
+    head = scenario.stereo_head
+    config = scenario.controller
+    rig = nominal_rig(config=head, error=config.rig_error, rng=rng)
+    arms = [
+        make_nominal_arm(arm=arm, head=head, config=config, rng=rng)
+        for arm in scenario.arms
+    ]
+    left, _ = camera_configs(config=head)
+    period, offset = camera_sampling(camera=left)
+    return NominalServo(
+        rig=rig,
+        cameras=virtual_cameras(rig=rig),
+        arms=arms,
+        camera_period=period,
+        camera_offset=offset,
+        torque_period=config.torque_period,
+        rotation_window=config.rotation_window,
+        estimate_rotation=config.estimate_rotation,
+    )

@@ -1,0 +1,271 @@
+"""The adaptive visual sliding-mode law of P2 sec. III as plain functions.
+
+``AdaptiveVisualTorqueController`` (``adaptive_controller``) runs them at
+each tick; its gains are :class:`AdaptiveGains`. The maths:
+
+- visual errors, P2 eq. (21): ``dX = X_s - X_sd``, ``dXdot = Xdot_s -
+  Xdot_sd`` with ``Xdot_s = J_s qdot + bias`` (the visual Jacobian times
+  the measured joint velocity, so no image differencing; see below),
+  ``S_s = dXdot + K_p dX``, ``S_sd = S_s(t0) exp(-k (t - t0))``,
+  ``S_sdelta = S_s - S_sd``;
+- nominal visual reference, P2 eq. (20), with ``tanh(mu .)`` in place of
+  ``sign(.)`` as P2 sec. III advises: ``Xdot_sr = Xdot_sd - K_p dX + S_sd -
+  K_1 int S_sdelta - K_2 int tanh(mu S_sdelta)``;
+- joint reference, P2 eq. (19) and (24): ``qdot_r = J_s^-1 Xdot_sr`` with
+  ``J_s = J_img J(q)``; J(q) (3 x 7) is the translational Jacobian of T
+  from the controller's nominal kinematics. The arm is redundant, so
+  ``J_s^-1`` is ``J^# J_img^-1`` with J^# a damped pseudo-inverse of J
+  (damping only near a singularity, so ``J_s qdot_r = Xdot_sr`` holds
+  exactly elsewhere, as the proof needs). The redundancy (7 joints, a 3-D
+  task) is resolved by task priority inside the null space of J: second,
+  the tool axis z_F is turned toward ``z_des = -z_W`` (vertical, pointing
+  down); third, the posture is pulled toward a nominal one (which sets the
+  elbow); see ``redundant_joint_reference``;
+- ``qddot_r`` by backward differencing of qdot_r over one period (every
+  term of qdot_r is a smooth function of the state and of the integrals,
+  so the difference is the derivative to first order; the first tick after
+  (re)starting uses 0);
+- joint error surface, P2 eq. (25): ``S_q = qdot - qdot_r``;
+- torque, P2 eq. (26): ``tau = -K_d S_q + Y_r theta_hat``, saturated to the
+  actuators' effort limits; adaptation, P2 eq. (27): ``theta_hat_dot =
+  -Gamma Y_r^T S_q`` (forward Euler over the period). Y_r is
+  ``push_servo.control.regressor.ArmRegressor`` (P2 eq. 17, Christoffel C).
+
+Between camera frames (25 Hz against the >= 500 Hz torque loop) X_s is
+predicted as ``X_hat += period * Xdot_s`` from the last measurement, with
+``Xdot_s = J_s qdot + bias``; the bias, learnt from the prediction error at
+each frame, removes the velocity error that a wrong J_img estimate would
+otherwise turn into a steady position error of about ``(J_img - J_img_true)
+pdot / K_p`` (see ``visual_state_estimate``). A frame is recognised as new
+when the ``X_s`` input changes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+Z_DOWN_W = np.array([0.0, 0.0, -1.0])
+
+
+@dataclasses.dataclass
+class AdaptiveGains:
+    """Gains of P2 eq. (20)-(21), (26)-(27) and of the redundancy terms.
+
+    Scalars are diagonal gains; ``K_d`` and ``Gamma`` also accept one value
+    per joint / per parameter. Visual quantities are in pixels, so K_2 and
+    mu depend on the scale of J_img (the defaults suit about 1000 px/m).
+    """
+
+    K_p: float = 5.0
+    """Visual position error gain [1/s], eq. (20)-(21)."""
+    K_1: float = 5.0
+    """Gain on the integral of S_sdelta [1/s], eq. (20)."""
+    K_2: float = 20.0
+    """Gain on the integral of tanh(mu S_sdelta) [px/s^2], eq. (20)."""
+    k: float = 10.0
+    """Decay rate of S_sd [1/s], eq. (21)."""
+    mu: float = 0.1
+    """Slope of tanh, replacing sign [s/px]."""
+    K_d: float | Sequence[float] = (100.0, 100.0, 60.0, 60.0, 30.0, 15.0, 15.0)
+    """Joint error-surface gain [N m s/rad], eq. (26); the default is per
+    joint of the 7-joint iiwa14 (give a scalar or n values for other arms)."""
+    Gamma: float | Sequence[float] = 0.2
+    """Adaptation gain, eq. (27)."""
+    K_axis: float = 5.0
+    """Null-space gain holding the tool axis along z_des [1/s]."""
+    K_posture: float = 1.0
+    """Null-space gain toward the nominal posture [1/s]."""
+    K_hold: float = 5.0
+    """Position gain of the hold-still reference [1/s] (0: qdot_r = 0)."""
+    adapt_while_holding: bool = True
+    """Keep the adaptation law (27) running while holding still (the
+    Slotine-Li regulator then pulls q back to q_hold despite the model
+    error); the sliding integrals are frozen either way."""
+    visual_velocity_bias_rate: float = 7.5
+    """Bandwidth of the visual velocity bias estimate [1/s] (0: off; 7.5 is
+    a gain of 0.3 per 25 Hz frame); see ``visual_state_estimate``."""
+    visual_jump_px: float = 10.0
+    """A frame whose prediction error exceeds this [px] is a discontinuity
+    (the head moved): it resets the estimate, not the velocity bias."""
+    max_task_speed: float = 0.5
+    """Largest tool speed asked of the joint reference [m/s]: J_img^-1 of
+    the 3-D visual space grows without bound near the virtual cameras'
+    singular plane (P2 Remark 1), and an arm must not fly off there."""
+    singular_value_threshold: float = 0.05
+    """Smallest singular value of J [m/rad] below which J^# is damped."""
+    max_damping: float = 0.05
+    """Damping of J^# [m/rad] at a singularity."""
+
+
+def visual_state_estimate(
+    *,
+    X_s: np.ndarray,
+    new_frame: bool,
+    X_hat: np.ndarray,
+    bias: np.ndarray,
+    J_s_qdot: np.ndarray,
+    frame_interval: float,
+    period: float,
+    rate: float,
+    jump: float = np.inf,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One tick of the visual position / velocity estimate between frames.
+
+    The visual velocity is ``Xdot_s = J_s qdot + bias`` and the position is
+    predicted with it, ``X_hat += period * Xdot_s`` (the P2 design note:
+    predict with J_s qdot between 25 Hz frames). On a new frame the
+    position is reset to the measurement and the prediction error over the
+    frame interval corrects the bias, ``bias += beta * (X_s - X_pred) /
+    frame_interval`` with ``beta = min(1, rate * frame_interval)``, so the
+    bias converges at ``rate`` whatever the frame rate. The bias absorbs
+    the error of the J_img estimate in the velocity (J_img is only an
+    estimate, P2 sec. III-C), so that the visual velocity error of eq. (21)
+    is not biased by it. A frame whose prediction error exceeds ``jump``
+    pixels is a discontinuity of the measurement, not a velocity error (the
+    stereo head has moved, or a feature was re-acquired): the position is
+    reset to it and the bias is left as it was.
+
+    Args:
+        X_s: the measurement input [px].
+        new_frame: whether X_s is a new frame.
+        X_hat: the estimate at the previous tick [px].
+        bias: the velocity bias estimate [px/s].
+        J_s_qdot: ``J_img J(q) qdot`` [px/s].
+        frame_interval: time since the previous frame [s].
+        period: the controller period [s].
+        rate: the bandwidth of the bias estimate [1/s] (0: no bias).
+        jump: prediction error [px] above which a frame is a jump.
+
+    Returns:
+        (X_hat, bias) at this tick.
+    """
+    X_pred = X_hat + period * (J_s_qdot + bias)
+    if not new_frame:
+        return X_pred, bias
+    innovation = np.asarray(X_s, dtype=float) - X_pred
+    if (
+        frame_interval > 0.0
+        and rate > 0.0
+        and np.max(np.abs(innovation)) <= jump
+    ):
+        beta = min(1.0, rate * frame_interval)
+        bias = bias + beta * (X_s - X_pred) / frame_interval
+    return np.array(X_s, dtype=float), bias
+
+
+def damped_pseudo_inverse(
+    *, J: np.ndarray, threshold: float, max_damping: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (J^#, null-space projector) of a wide Jacobian J.
+
+    ``J^# = V diag(s / (s^2 + lambda^2)) U^T`` with ``lambda^2 =
+    max_damping^2 (1 - (s_min / threshold)^2)`` when ``s_min < threshold``
+    and 0 otherwise, so J^# is the exact pseudo-inverse away from
+    singularities; the projector is ``I - J^# J``.
+    """
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    s_min = s[-1]
+    lam2 = 0.0
+    if s_min < threshold:
+        lam2 = max_damping**2 * (1.0 - (s_min / threshold) ** 2)
+    J_pinv = (Vt.T * (s / (s**2 + lam2))) @ U.T
+    N = np.eye(J.shape[1]) - J_pinv @ J
+    return J_pinv, N
+
+
+def visual_sliding_reference(
+    *,
+    dX: np.ndarray,
+    dXdot: np.ndarray,
+    Xdot_sd: np.ndarray,
+    S_s0: np.ndarray,
+    elapsed: float,
+    int_S: np.ndarray,
+    int_tanh: np.ndarray,
+    period: float,
+    gains: AdaptiveGains,
+):
+    """One tick of P2 eq. (20)-(21) with tanh in place of sign.
+
+    Args:
+        dX, dXdot: visual position and velocity errors [px, px/s].
+        Xdot_sd: desired visual velocity [px/s].
+        S_s0: S_s at the start time t0.
+        elapsed: t - t0 [s].
+        int_S, int_tanh: the integrals of S_sdelta and tanh(mu S_sdelta) up
+            to the previous tick.
+        period: the integration step [s].
+        gains: the gains.
+
+    Returns:
+        (Xdot_sr, S_sdelta, int_S, int_tanh) with the integrals advanced by
+        one step (backward rectangle rule, including this tick).
+    """
+    S_s = dXdot + gains.K_p * dX
+    S_sd = S_s0 * np.exp(-gains.k * elapsed)
+    S_sdelta = S_s - S_sd
+    int_S = int_S + period * S_sdelta
+    int_tanh = int_tanh + period * np.tanh(gains.mu * S_sdelta)
+    Xdot_sr = (
+        Xdot_sd
+        - gains.K_p * dX
+        + S_sd
+        - gains.K_1 * int_S
+        - gains.K_2 * int_tanh
+    )
+    return Xdot_sr, S_sdelta, int_S, int_tanh
+
+
+def redundant_joint_reference(
+    *,
+    J: np.ndarray,
+    J_w: np.ndarray,
+    R_WF: np.ndarray,
+    q: np.ndarray,
+    q_nominal: np.ndarray,
+    v_task: np.ndarray,
+    gains: AdaptiveGains,
+    z_des_W: np.ndarray = Z_DOWN_W,
+) -> np.ndarray:
+    """Returns qdot_r for a redundant arm: the tool point task first, the
+    tool axis second, the posture third (task-priority resolution).
+
+    ``qdot_r = J^# v_task + (J_a N)^# (w_a - J_a J^# v_task) + N_2 z`` with
+    N = I - J^# J, the axis task ``J_a = [x_F, y_F]^T J_w`` (the angular
+    velocity components that tilt F's z axis), its command ``w_a = [x_F,
+    y_F]^T K_axis (z_F x z_des)`` (z_F turns toward z_des at rate K_axis),
+    ``N_2 = N - (J_a N)^# (J_a N)`` and ``z = K_posture (q_nominal - q)``.
+    ``J qdot_r = v_task`` holds exactly away from singularities, so the
+    redundancy never disturbs the visual task (P2 eq. 19, 24).
+
+    Args:
+        J: translational Jacobian of the tool point (3 x n) [m/rad].
+        J_w: angular velocity Jacobian of frame F (3 x n).
+        R_WF: orientation of F in world.
+        q: joint positions; q_nominal: the posture to stay near.
+        v_task: the tool point velocity to realise, J_img^-1 Xdot_sr [m/s].
+        gains: the gains (K_axis, K_posture, pseudo-inverse damping).
+        z_des_W: the desired direction of F's z axis in world.
+    """
+    J_pinv, N = damped_pseudo_inverse(
+        J=J,
+        threshold=gains.singular_value_threshold,
+        max_damping=gains.max_damping,
+    )
+    qdot_1 = J_pinv @ v_task
+    xy_F = R_WF[:, :2].T
+    J_a = xy_F @ J_w
+    w_a = xy_F @ (gains.K_axis * np.cross(R_WF[:, 2], z_des_W))
+    J_aN = J_a @ N
+    J_aN_pinv, _ = damped_pseudo_inverse(
+        J=J_aN,
+        threshold=gains.singular_value_threshold,
+        max_damping=gains.max_damping,
+    )
+    qdot_2 = J_aN_pinv @ (w_a - J_a @ qdot_1)
+    N_2 = N - J_aN_pinv @ J_aN
+    qdot_3 = N_2 @ (gains.K_posture * (q_nominal - q))
+    return qdot_1 + qdot_2 + qdot_3

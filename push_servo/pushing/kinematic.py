@@ -44,37 +44,20 @@ import math
 
 import numpy as np
 
-from push_servo.pushing.allocation import allocate, perp
 from push_servo.pushing.camera_model import (
     PinholeCamera,
     focal_length_px,
     look_at_rotation,
     rotation_from_rpy_deg,
 )
-from push_servo.pushing.control_law import (
-    PolarGains,
-    pusher_levers,
-    reference_point,
-    saturated_control,
-)
-from push_servo.pushing.polar_state import (
-    apply_homography,
-    canonical_corners,
-    homography_jacobian,
-    normalize,
-    object_frame_in_image,
-    object_homography,
-    polar_state,
-    polar_state_image,
-)
+from push_servo.pushing.control_law import PolarGains
+from push_servo.pushing.polar_state import apply_homography, canonical_corners
 from push_servo.pushing.push_direction import (
     PushDirection,
     choose_push_direction,
 )
-from push_servo.pushing.pushing_points import (
-    box_pushing_points,
-    object_to_image,
-)
+from push_servo.pushing.pushing_points import box_pushing_points
+from push_servo.pushing.rollout import rotation_2d, simulate_rollout
 
 
 def _list(*values):
@@ -215,11 +198,6 @@ def make_camera(*, config: CameraConfig) -> PinholeCamera:
     )
 
 
-def _rot(yaw):
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])
-
-
 def _pose(values):
     x, y, yaw_deg = (float(v) for v in values)
     return np.array([x, y, math.radians(yaw_deg)])
@@ -227,7 +205,7 @@ def _pose(values):
 
 def box_corners_world(*, pose, size):
     """``(4, 2)`` world corners of the box top face at ``[x, y, yaw]``."""
-    return canonical_corners(size=size) @ _rot(pose[2]).T + pose[:2]
+    return canonical_corners(size=size) @ rotation_2d(pose[2]).T + pose[:2]
 
 
 def _direction(config, corners, target_corners, rng):
@@ -312,18 +290,29 @@ def run_kinematic(*, config: KinematicConfig) -> KinematicResult:
     if choice.feasible and not feasible:
         reason = "the 'pushers' world-speed model needs pushing points"
     if feasible:
-        rows = simulate_loop(
-            config=config,
-            camera=camera,
+        rows = simulate_rollout(
             H_IW=H_IW,
+            observe=observe,
             pose=pose,
             goal=goal,
             corners=corners,
             target_corners=target_corners,
-            observe=observe,
             y_obj=choice.y_obj,
             pushing_obj=pushing_obj,
+            size_nom=config.nominal_box_size_m,
             to_true=to_true,
+            gains=config.gains,
+            k_e=config.k_e,
+            omega_lever=config.omega_lever,
+            omega_saturation=config.omega_saturation,
+            reference=config.reference,
+            world_speed_model=config.world_speed_model,
+            speed_scale_m_per_px=config.speed_scale_m_per_px,
+            dt=config.dt,
+            duration=config.duration,
+            stop_rho_px=config.stop_rho_px,
+            stop_phi_deg=config.stop_phi_deg,
+            pusher_offset_px=config.pusher_offset_px,
         )
     return _result(
         config=config,
@@ -335,164 +324,6 @@ def run_kinematic(*, config: KinematicConfig) -> KinematicResult:
         target_corners=target_corners,
         rows=rows,
     )
-
-
-def simulate_loop(
-    *,
-    config,
-    camera,
-    H_IW,
-    pose,
-    goal,
-    corners,
-    target_corners,
-    observe,
-    y_obj,
-    pushing_obj,
-    to_true,
-):
-    """The closed loop of ``run_kinematic`` from a chosen plan: ``H_IW``
-    images the table plane, ``observe(pose)`` gives the corners the
-    controller sees; returns one row per step."""
-    gains = config.gains
-    size_nom = config.nominal_box_size_m
-    dt = config.dt
-    n_steps = int(round(config.duration / dt))
-    has_pushers = bool(np.all(np.isfinite(pushing_obj)))
-    x_obj = np.array([y_obj[1], -y_obj[0]])  # x x y = z
-    y_true = normalize(v=y_obj * to_true)
-    pushing_true = pushing_obj * to_true
-    H_T = object_homography(corners=target_corners, size=size_nom)
-    q = reference_point(
-        plan=np.concatenate([[1.0], y_obj, np.ravel(pushing_obj)]),
-        reference=config.reference,
-    )
-    G_star, y_star = object_frame_in_image(H_IO=H_T, y_obj=y_obj, origin=q)
-    y_star_W = _rot(goal[2]) @ y_true
-    stop_phi = math.radians(config.stop_phi_deg)
-    tools = None
-    rows = []
-    for k in range(n_steps + 1):
-        H_IO = object_homography(corners=corners, size=size_nom)
-        G, y_bar = object_frame_in_image(H_IO=H_IO, y_obj=y_obj, origin=q)
-        x_axis = object_frame_in_image(H_IO=H_IO, y_obj=x_obj, origin=q)[1]
-        x_bar = polar_state_image(G=G, G_star=G_star, y=y_bar, y_star=y_star)
-        if has_pushers:
-            p_img = object_to_image(H_IO=H_IO, p=pushing_obj)
-            r_img = pusher_levers(
-                G=G, y=y_bar, p_img=p_img, lever=config.omega_lever
-            )
-        else:
-            p_img = np.full((2, 2), np.nan)
-            r_img = np.full(2, math.inf)
-        if tools is None:
-            tools = p_img + config.pusher_offset_px * x_axis
-        r_l, r_r = r_img if config.omega_saturation else (math.inf,) * 2
-        cmd = saturated_control(
-            x_bar=x_bar, gains=gains, r_left=r_l, r_right=r_r
-        )
-        R = _rot(pose[2])
-        y_W = R @ y_true
-        x_world = polar_state(
-            G=pose[:2], G_star=goal[:2], y=y_W, y_star=y_star_W
-        )
-        if has_pushers:
-            alloc = allocate(
-                v=cmd.v,
-                omega=cmd.omega,
-                G=G,
-                y_axis=y_bar,
-                x_axis=x_axis,
-                p_left=p_img[0],
-                p_right=p_img[1],
-                tool_left=tools[0],
-                tool_right=tools[1],
-                k_e=config.k_e,
-            )
-            v_points = np.stack([alloc.v_point_left, alloc.v_point_right])
-            v_tools = np.stack([alloc.v_tool_left, alloc.v_tool_right])
-        else:
-            v_points = v_tools = np.full((2, 2), np.nan)
-        r_W = pushing_true @ R.T
-        v_W, v_side, w_W = _world_twist(
-            config=config,
-            H_IW=H_IW,
-            pose=pose,
-            y_W=y_W,
-            r_W=r_W,
-            cmd=cmd,
-            v_points=v_points,
-        )
-        rW_bound = (
-            np.linalg.norm(r_W[0] if w_W > 0 else r_W[1])
-            if has_pushers
-            else math.inf
-        )
-        ratio_W = 0.0 if w_W == 0 else abs(w_W) * rW_bound / max(v_W, 1e-300)
-        rows.append(
-            dict(
-                t=k * dt,
-                pose=pose.copy(),
-                x_world=x_world,
-                x_image=x_bar,
-                v=cmd.v,
-                omega=cmd.omega,
-                omega_raw=cmd.omega_raw,
-                v_raw=cmd.v_raw,
-                saturated=cmd.saturated,
-                omega_ratio=cmd.omega_ratio,
-                forward_ok=cmd.forward.ok,
-                v_world=v_W,
-                omega_world=w_W,
-                omega_ratio_world=ratio_W,
-                length_unit=v_W / cmd.v if cmd.v > 0 else math.nan,
-                corners=corners,
-                G=G,
-                pushing=p_img,
-                tools=tools.copy(),
-                v_tools=v_tools,
-                track=np.linalg.norm(tools - p_img, axis=1),
-            )
-        )
-        converged = x_bar[0] < config.stop_rho_px and abs(x_bar[2]) < stop_phi
-        if converged or k == n_steps:
-            break
-        # Integrate: tools in the image, the object on the plane (eq. 7).
-        if has_pushers:
-            tools = tools + dt * v_tools
-        yaw_mid = pose[2] + 0.5 * w_W * dt
-        x_true = np.array([y_true[1], -y_true[0]])
-        v_body = v_W * y_true + v_side * x_true
-        pose = pose + dt * np.array([*(_rot(yaw_mid) @ v_body), w_W])
-        corners = observe(pose)
-    return rows
-
-
-def _world_twist(*, config, H_IW, pose, y_W, r_W, cmd, v_points):
-    model = config.world_speed_model
-    """``(v along y_W, v along x_W, omega)`` of the object's centre."""
-    if model == "fixed":
-        return config.speed_scale_m_per_px * cmd.v, 0.0, cmd.omega
-    if model == "image_scale":
-        J = homography_jacobian(H=H_IW, p=pose[:2])
-        return cmd.v / np.linalg.norm(J @ y_W), 0.0, cmd.omega
-    # "pushers": the least-squares rigid twist of the centre from both
-    # points' velocities; non-holonomic (no x component) with the "centre"
-    # reference, as P1 assumes. With the "pushers" reference the centre
-    # moves sideways when the box turns about the pushers' midpoint.
-    p_W = pose[:2] + r_W
-    J = homography_jacobian(H=H_IW, p=p_W)
-    w = np.linalg.solve(J, v_points[..., None])[..., 0]
-    # The world frame is right-handed: z x r = (-r_y, r_x).
-    x_W = np.array([y_W[1], -y_W[0]])
-    cols = [np.tile(y_W, 2), perp(r=r_W, y_down=False).reshape(-1)]
-    if config.reference != "centre":
-        cols.insert(1, np.tile(x_W, 2))
-    A = np.column_stack(cols)
-    sol = np.linalg.lstsq(A, w.reshape(-1), rcond=None)[0]
-    if config.reference == "centre":
-        return float(sol[0]), 0.0, float(sol[1])
-    return float(sol[0]), float(sol[1]), float(sol[2])
 
 
 def _stack(rows, key, shape):

@@ -7,7 +7,8 @@ the radius of their lever arm, so a large heading error close to the goal
 can be unreachable along the cheapest direction and reachable along
 another. ``predict_push`` runs the image-based law of this package (the
 kinematic closed loop of ``kinematic``) from the current image, before
-anything moves, and says whether it converges.
+anything moves, and says whether it converges
+(``rollout.simulate_rollout``).
 
 No calibration is needed. The object coordinates of
 ``polar_state.object_homography`` are metric on the box's top plane (the
@@ -28,7 +29,6 @@ import math
 import numpy as np
 
 from push_servo.pushing.control_law import PolarGains
-from push_servo.pushing.kinematic import KinematicConfig, simulate_loop
 from push_servo.pushing.polar_state import (
     apply_homography,
     canonical_corners,
@@ -39,6 +39,7 @@ from push_servo.pushing.push_direction import (
     PushDirection,
     pushing_for_direction,
 )
+from push_servo.pushing.rollout import simulate_rollout
 
 
 @dataclasses.dataclass
@@ -118,28 +119,32 @@ def predict_push(
     def observe(pose):
         return corners_at(H_IO=H_0, size=size, pose=pose)
 
-    config = KinematicConfig(
-        gains=gains,
-        k_e=0.0,
-        nominal_box_size_m=list(size),
-        box_size_m=list(size),
-        omega_lever=lever,
-        reference=reference,
-        dt=dt,
-        duration=duration,
-    )
-    rows = simulate_loop(
-        config=config,
-        camera=None,
+    # Ideal pushers that impose the motion (the "pushers" world-speed
+    # model), the box of the nominal size, tools on the pushing points
+    # (k_e = 0: no tracking error), stopped when the image errors vanish.
+    rows = simulate_rollout(
         H_IW=H_0,
+        observe=observe,
         pose=np.zeros(3),
         goal=goal,
         corners=corners,
         target_corners=target_corners,
-        observe=observe,
         y_obj=np.asarray(y_obj, float),
         pushing_obj=np.asarray(pushing_obj, float),
+        size_nom=list(size),
         to_true=np.ones(2),
+        gains=gains,
+        k_e=0.0,
+        omega_lever=lever,
+        omega_saturation=True,
+        reference=reference,
+        world_speed_model="pushers",
+        speed_scale_m_per_px=0.001,
+        dt=dt,
+        duration=duration,
+        stop_rho_px=0.005,
+        stop_phi_deg=0.01,
+        pusher_offset_px=0.0,
     )
     pose = rows[-1]["pose"]
     position = float(np.linalg.norm(pose[:2] - goal[:2]))

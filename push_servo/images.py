@@ -7,6 +7,15 @@ import numpy as np
 from pydrake.systems.sensors import ImageRgba8U
 
 
+def as_rgb(image: np.ndarray) -> np.ndarray:
+    """A contiguous (H, W, 3) uint8 RGB array of an RGB or RGBA array
+    (``cv2.cvtColor`` drops alpha much faster than a strided copy)."""
+    image = np.asarray(image)
+    if image.ndim == 3 and image.shape[2] == 4:
+        return cv2.cvtColor(image, cv2.COLOR_RGBA2RGB)
+    return np.ascontiguousarray(image[:, :, :3])
+
+
 def rgb_array(image: ImageRgba8U) -> np.ndarray:
     """The (height, width, 3) uint8 RGB array of a Drake colour image."""
     return np.asarray(image.data)[:, :, :3].copy()

@@ -32,7 +32,7 @@ import numpy as np
 from pydrake.systems.framework import Context, InputPort
 from pydrake.systems.sensors import CameraConfig
 
-from push_servo.perception.box_detection import as_rgb
+from push_servo.images import as_rgb
 
 DEFAULT_PERIOD = 1.0 / 25.0
 

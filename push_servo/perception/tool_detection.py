@@ -50,7 +50,7 @@ import dataclasses as dc
 import cv2
 import numpy as np
 
-from push_servo.perception.box_detection import as_rgb
+from push_servo.images import as_rgb
 
 
 @dc.dataclass(frozen=True)

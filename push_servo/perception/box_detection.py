@@ -18,19 +18,21 @@ Method
    component at least ``min_component_fraction`` of its size (an arm or a
    tool rod that crosses the top in the image cuts it in pieces; they are
    all the top).
-4. **A first quadrilateral from the convex hull** (:func:`_initial_quad`):
-   ``cv2.approxPolyDP`` on the hull of the region. The hull bridges
+4. **A first quadrilateral from the convex hull**
+   (:func:`box_outline.initial_quad`): ``cv2.approxPolyDP`` on the hull of
+   the region. The hull bridges
    notches cut by occluders in an edge. When an occluder hides a corner the
    polygon has more than four sides; four of them are the (partly visible)
    box edges, chosen as the convex quad that contains the hull, has nearly
    parallel opposite sides and needs the least hidden area; intersecting
    their lines recovers the hidden corner.
-5. **Sub-pixel edges** (:func:`edge_offsets`): along each side, short
-   colour profiles across the edge (one per pixel, the side's ends trimmed)
-   are read with bilinear interpolation. Each profile is turned into a
-   coverage fraction a(s) by projecting its colours onto the segment
-   between its own inner (top) and outer (background) colour, so the edge
-   is found against any background (table, the box's dark side, an arm).
+5. **Sub-pixel edges** (:func:`box_outline.edge_offsets`): along each
+   side, short colour profiles across the edge (one per pixel, the side's
+   ends trimmed) are read with bilinear interpolation. Each profile is
+   turned into a coverage fraction a(s) by projecting its colours onto the
+   segment between its own inner (top) and outer (background) colour, so
+   the edge is found against any background (table, the box's dark side,
+   an arm).
    The edge is where the integral of a(s) puts it (the area, or first-
    moment, edge estimator), unbiased for any symmetric blur such as the
    renderer's anti-aliasing. A profile counts only if its inner end is
@@ -89,12 +91,32 @@ face-coordinate check catches it, on the other two it may not.
 from __future__ import annotations
 
 import dataclasses as dc
-import itertools
 
 import cv2
 import numpy as np
 
-NUM_CORNERS = 4
+from push_servo.images import as_rgb
+from push_servo.perception.box_outline import (
+    NUM_CORNERS,
+    Rejected,
+    corner_angles_deg,
+    initial_quad,
+    intersect_lines,
+    is_convex,
+    refined_corners,
+    signed_area,
+)
+
+__all__ = [
+    "NUM_CORNERS",
+    "BoxDetection",
+    "BoxDetectionParams",
+    "colour_mask",
+    "detect_box_top",
+    "patch_face_coordinates",
+    "quad_centroid",
+    "signed_area",
+]
 
 
 @dc.dataclass(frozen=True)
@@ -120,7 +142,7 @@ class BoxDetectionParams:
     min_patch_area_px: float = 8.0
     # approxPolyDP tolerances (fractions of the hull perimeter), in turn.
     approx_epsilons: tuple[float, ...] = (0.004, 0.008, 0.015)
-    # Choosing the box edges among the hull's sides (see _initial_quad):
+    # Choosing the box edges among the hull's sides (see initial_quad):
     # contour-to-side tolerance (px), most sides tried, and the largest
     # angle between opposite sides of a plausible quad.
     side_tol_px: float = 1.5
@@ -214,127 +236,12 @@ class BoxDetection:
         )
 
 
-def as_rgb(image: np.ndarray) -> np.ndarray:
-    """A contiguous (H, W, 3) uint8 RGB array of an RGB or RGBA array
-    (``cv2.cvtColor`` drops alpha much faster than a strided copy)."""
-    image = np.asarray(image)
-    if image.ndim == 3 and image.shape[2] == 4:
-        return cv2.cvtColor(image, cv2.COLOR_RGBA2RGB)
-    return np.ascontiguousarray(image[:, :, :3])
-
-
 def colour_mask(*, hsv: np.ndarray, hue: tuple[int, int], params) -> np.ndarray:
     """The uint8 mask (0/255) of the pixels of ``hsv`` in a hue band with
     at least ``params.min_saturation`` and ``params.min_value``."""
     lo = np.array([hue[0], params.min_saturation, params.min_value], np.uint8)
     hi = np.array([hue[1], 255, 255], np.uint8)
     return cv2.inRange(hsv, lo, hi)
-
-
-def _classify(*, colours: np.ndarray, hue, params) -> np.ndarray:
-    """Whether each RGB colour (N, 3) is in a hue band (the mask test)."""
-    rgb = np.clip(colours, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).reshape(-1, 3)
-    return (
-        (hsv[:, 0] >= hue[0])
-        & (hsv[:, 0] <= hue[1])
-        & (hsv[:, 1] >= params.min_saturation)
-        & (hsv[:, 2] >= params.min_value)
-    )
-
-
-def edge_offsets(
-    *,
-    rgbf: np.ndarray,
-    points: np.ndarray,
-    normals: np.ndarray,
-    half: float,
-    step: float,
-    inside_hue,
-    outside_hues,
-    params,
-    min_contrast: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Sub-pixel edge positions along profiles across an edge.
-
-    For each point p_i (N, 2) with its unit normal n_i pointing from the
-    inside region to the outside, the colour profile c(s) = I(p_i + s n_i),
-    s in [-half, half], is read from ``rgbf`` (float32 RGB) by bilinear
-    interpolation. With c_in and c_out the mean colours of its inner and
-    outer ends (one pixel each), the coverage a(s) is the projection of
-    c(s) - c_out onto c_in - c_out, clipped to [0, 1]; the edge offset is
-    s0 = integral(a) - half, exact for a step edge blurred symmetrically.
-
-    Returns (offsets (N,), ok (N,) bool). A profile is ok if c_in is in
-    ``inside_hue``, c_out is in none of ``outside_hues``, their contrast
-    is at least ``min_contrast`` and s0 is clear of the profile's ends.
-    """
-    s = np.arange(-half, half + 1e-9, step)
-    xy = points[:, None, :] + s[None, :, None] * normals[:, None, :]
-    maps = xy.astype(np.float32)
-    prof = cv2.remap(
-        rgbf,
-        np.ascontiguousarray(maps[..., 0]),
-        np.ascontiguousarray(maps[..., 1]),
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=(0, 0, 0),
-    )  # (N, M, 3)
-    k = max(1, int(round(1.0 / step)))
-    c_in = prof[:, :k].mean(axis=1)
-    c_out = prof[:, -k:].mean(axis=1)
-    d = c_in - c_out
-    d2 = np.einsum("ij,ij->i", d, d)
-    ok = d2 >= min_contrast**2
-    a = np.einsum("imc,ic->im", prof - c_out[:, None, :], d)
-    a = np.clip(a / np.maximum(d2, 1e-9)[:, None], 0.0, 1.0)
-    integral = step * (a.sum(axis=1) - 0.5 * (a[:, 0] + a[:, -1]))
-    s0 = integral - half
-    ok &= np.abs(s0) < half - 1.0
-    ok &= _classify(colours=c_in, hue=inside_hue, params=params)
-    for hue in outside_hues:
-        ok &= ~_classify(colours=c_out, hue=hue, params=params)
-    return s0, ok
-
-
-def _fit_line(points: np.ndarray, max_residual: float):
-    """Robust line through (N, 2) points: (point, unit direction, rms)."""
-    pts = points.astype(np.float32)
-    vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
-    direction = np.array([vx, vy], float)
-    origin = np.array([x0, y0], float)
-    normal = np.array([-direction[1], direction[0]])
-    residual = (points - origin) @ normal
-    keep = np.abs(residual) <= max_residual
-    if keep.sum() >= 2:
-        pts = points[keep]
-        origin = pts.mean(axis=0)
-        _, _, vt = np.linalg.svd(pts - origin, full_matrices=False)
-        direction = vt[0]
-        normal = np.array([-direction[1], direction[0]])
-        residual = (pts - origin) @ normal
-    rms = float(np.sqrt(np.mean(residual**2))) if len(residual) else np.nan
-    return origin, direction, rms, int(keep.sum())
-
-
-def intersect_lines(*, p1, d1, p2, d2) -> np.ndarray:
-    """The intersection of the lines p1 + t d1 and p2 + s d2 (NaN if
-    parallel)."""
-    A = np.column_stack([d1, -d2])
-    if abs(np.linalg.det(A)) < 1e-12:
-        return np.full(2, np.nan)
-    t, _ = np.linalg.solve(A, np.asarray(p2, float) - np.asarray(p1, float))
-    return np.asarray(p1, float) + t * np.asarray(d1, float)
-
-
-def signed_area(*, polygon: np.ndarray) -> float:
-    """The shoelace area of a polygon (N, 2) in (u, v) pixel coordinates.
-
-    Negative when the vertices run counter-clockwise on the screen (v
-    points down).
-    """
-    u, v = polygon[:, 0], polygon[:, 1]
-    return 0.5 * float(np.sum(u * np.roll(v, -1) - np.roll(u, -1) * v))
 
 
 def quad_centroid(*, corners: np.ndarray) -> np.ndarray:
@@ -365,180 +272,22 @@ def patch_face_coordinates(*, corners: np.ndarray, uv: np.ndarray):
     return q[:, :2] / q[:, 2:]
 
 
-def _erode_runs(ok: np.ndarray, k: int) -> np.ndarray:
-    """Drops the k samples at both ends of every run of accepted profiles
-    (near an occluder's boundary the profile mixes three colours)."""
-    if k <= 0 or len(ok) == 0:
-        return ok
-    kernel = np.ones((1, 2 * k + 1), np.uint8)
-    row = ok.astype(np.uint8)[None, :]
-    return cv2.erode(row, kernel, borderType=cv2.BORDER_REPLICATE)[0] > 0
+@dc.dataclass
+class _TopRegion:
+    """The top region (steps 1-3): its area, bounding box (x0, y0, x1,
+    y1), outer contour and convex hull, in image pixels."""
+
+    area: float
+    box: tuple[int, int, int, int]
+    contour: np.ndarray
+    hull: np.ndarray
 
 
-def _side_support(
-    *, poly: np.ndarray, contour: np.ndarray, tol: float
-) -> np.ndarray:
-    """For each side of ``poly`` (k, 2), the number of region contour
-    points (N, 2) within ``tol`` px of it (between its ends)."""
-    support = np.zeros(len(poly))
-    for j in range(len(poly)):
-        a, b = poly[j], poly[(j + 1) % len(poly)]
-        d = b - a
-        length = np.linalg.norm(d)
-        if length < 1e-9:
-            continue
-        d = d / length
-        rel = contour - a
-        t = rel @ d
-        dist = np.abs(rel @ np.array([-d[1], d[0]]))
-        support[j] = np.count_nonzero((dist <= tol) & (t >= 0) & (t <= length))
-    return support
-
-
-def _quad_from_sides(poly: np.ndarray, sides) -> np.ndarray | None:
-    """Corners from the lines of four sides of ``poly`` (cyclic order)."""
-    nxt = np.roll(poly, -1, axis=0)
-    corners = []
-    for i in range(NUM_CORNERS):
-        a, b = sides[i - 1], sides[i]
-        corners.append(
-            intersect_lines(
-                p1=poly[a], d1=nxt[a] - poly[a], p2=poly[b], d2=nxt[b] - poly[b]
-            )
-        )
-    corners = np.array(corners)
-    if not np.all(np.isfinite(corners)) or not _is_convex(corners):
-        return None
-    return corners
-
-
-def _contains(corners: np.ndarray, points: np.ndarray, tol: float) -> bool:
-    """Whether all points are inside the convex quad, up to ``tol`` px."""
-    centre = corners.mean(axis=0)
-    for i in range(NUM_CORNERS):
-        a, b = corners[i], corners[(i + 1) % NUM_CORNERS]
-        d = (b - a) / np.linalg.norm(b - a)
-        n = np.array([-d[1], d[0]])
-        if n @ (centre - a) < 0:
-            n = -n
-        if np.min((points - a) @ n) < -tol:
-            return False
-    return True
-
-
-def _max_opposite_angle_deg(corners: np.ndarray) -> float:
-    e = np.roll(corners, -1, axis=0) - corners
-    e = e / np.linalg.norm(e, axis=1)[:, None]
-    angles = [
-        np.rad2deg(np.arccos(np.clip(abs(e[i] @ e[i + 2]), 0, 1)))
-        for i in (0, 1)
-    ]
-    return float(max(angles))
-
-
-def _select_quad(
-    *,
-    poly: np.ndarray,
-    hull: np.ndarray,
-    contour: np.ndarray,
-    contain_tol: float,
-    params: BoxDetectionParams,
-):
-    """The best four sides of the k-gon ``poly``: (corners, parallel) or
-    None (see :func:`_initial_quad`)."""
+def _colour_masks(
+    *, rgb: np.ndarray, params: BoxDetectionParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 1-2: (the patch's magenta mask, the cleaned top mask)."""
     p = params
-    support = _side_support(poly=poly, contour=contour, tol=p.side_tol_px)
-    candidates = np.argsort(support)[::-1][: p.max_candidate_sides]
-    best = None
-    for sides in itertools.combinations(sorted(candidates), NUM_CORNERS):
-        corners = _quad_from_sides(poly, sides)
-        if corners is None or not _contains(corners, hull, contain_tol):
-            continue
-        parallel = _max_opposite_angle_deg(corners) <= p.max_opposite_angle_deg
-        key = (parallel, -abs(signed_area(polygon=corners)))
-        if best is None or key > best[0]:
-            best = (key, corners)
-    return None if best is None else (best[1], best[0][0])
-
-
-def _initial_quad(
-    *, hull: np.ndarray, contour: np.ndarray, params: BoxDetectionParams
-) -> np.ndarray | None:
-    """Four corners from the convex hull (M, 2) of the top region.
-
-    ``cv2.approxPolyDP`` turns the hull into a k-gon. Four of its sides are
-    the box edges; more appear when an occluder has cut the region's
-    outline. Every choice of four sides (in cyclic order; at most
-    ``max_candidate_sides`` sides, those with the most region contour
-    along them) whose lines make a convex quad containing the hull is a
-    candidate. The candidates whose opposite sides are nearly parallel (a
-    rectangle seen from afar) are preferred, and among them the smallest:
-    the one that needs the least hidden area to explain the region (the
-    true quad adds only the corner the occluder hides; a quad that takes
-    the occluder's edge for a box edge must grow past the region on the
-    other side). Intersecting the lines recovers a corner hidden by the
-    occluder. The tolerances ``approx_epsilons`` are tried in turn (a
-    coarse one merges a short cut into a neighbouring side) until a
-    candidate with parallel opposite sides is found.
-    """
-    p = params
-    perimeter = cv2.arcLength(hull.astype(np.float32), True)
-    fallback = None
-    for epsilon in p.approx_epsilons:
-        poly = cv2.approxPolyDP(
-            hull.astype(np.float32), epsilon * perimeter, True
-        ).reshape(-1, 2)
-        if len(poly) < NUM_CORNERS:
-            continue
-        # The sides of the k-gon are chords of the hull, off it by up to
-        # the approxPolyDP tolerance.
-        contain_tol = epsilon * perimeter + p.side_tol_px
-        best = _select_quad(
-            poly=poly.astype(float),
-            hull=hull,
-            contour=contour,
-            contain_tol=contain_tol,
-            params=p,
-        )
-        if best is None:
-            continue
-        corners, parallel = best
-        if parallel:
-            return corners
-        if fallback is None:
-            fallback = corners
-    return fallback
-
-
-def _corner_angles_deg(corners: np.ndarray) -> np.ndarray:
-    prev = np.roll(corners, 1, axis=0) - corners
-    nxt = np.roll(corners, -1, axis=0) - corners
-    cos = np.einsum("ij,ij->i", prev, nxt) / (
-        np.linalg.norm(prev, axis=1) * np.linalg.norm(nxt, axis=1)
-    )
-    return np.rad2deg(np.arccos(np.clip(cos, -1, 1)))
-
-
-def _is_convex(corners: np.ndarray) -> bool:
-    e = np.roll(corners, -1, axis=0) - corners
-    f = np.roll(e, -1, axis=0)
-    cross = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
-    return bool(np.all(cross > 0) or np.all(cross < 0))
-
-
-def detect_box_top(
-    *, rgb: np.ndarray, params: BoxDetectionParams | None = None
-) -> BoxDetection:
-    """Detects the box's top face in an RGB image (H, W, 3) uint8.
-
-    See the module docstring for the method. Returns a
-    :class:`BoxDetection`; its ``corners`` are in the object-fixed order
-    (corner 0 at the magenta patch, then counter-clockwise seen from
-    above) and its ``centroid`` is the intersection of the diagonals.
-    """
-    p = BoxDetectionParams() if params is None else params
-    rgb = as_rgb(rgb)
-    height, width = rgb.shape[:2]
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     yellow = colour_mask(hsv=hsv, hue=p.top_hue, params=p)
     magenta = colour_mask(hsv=hsv, hue=p.patch_hue, params=p)
@@ -549,14 +298,20 @@ def detect_box_top(
     top = cv2.morphologyEx(
         top, cv2.MORPH_OPEN, np.ones((p.open_px, p.open_px), np.uint8)
     )
+    return magenta, top
 
+
+def _top_region(*, top: np.ndarray, params: BoxDetectionParams) -> _TopRegion:
+    """Step 3: the largest component of ``top`` and those near its size."""
+    p = params
+    height, width = top.shape[:2]
     n, labels, stats, _ = cv2.connectedComponentsWithStats(top, connectivity=8)
     if n <= 1:
-        return BoxDetection.invalid("no top-coloured region")
+        raise Rejected("no top-coloured region")
     areas = stats[1:, cv2.CC_STAT_AREA]
     largest = float(areas.max())
     if largest < p.min_top_area_px:
-        return BoxDetection.invalid("top region too small", top_area_px=largest)
+        raise Rejected("top region too small", top_area_px=largest)
     keep = 1 + np.flatnonzero(areas >= p.min_component_fraction * largest)
     top_area = float(areas[keep - 1].sum())
     x0 = stats[keep, cv2.CC_STAT_LEFT].min()
@@ -565,7 +320,7 @@ def detect_box_top(
     y1 = (stats[keep, cv2.CC_STAT_TOP] + stats[keep, cv2.CC_STAT_HEIGHT]).max()
     m = p.border_margin_px
     if x0 < m or y0 < m or x1 > width - m or y1 > height - m:
-        return BoxDetection.invalid(
+        raise Rejected(
             "top region touches the image border", top_area_px=top_area
         )
     # The work from here on is on the region's bounding box.
@@ -575,115 +330,56 @@ def detect_box_top(
     )
     contour = np.concatenate(contours).reshape(-1, 2)
     hull = cv2.convexHull(contour).reshape(-1, 2)
-    corners = _initial_quad(hull=hull, contour=contour.astype(float), params=p)
-    if corners is None:
-        return BoxDetection.invalid(
-            "no quadrilateral in the hull", top_area_px=top_area
-        )
-
-    # The colour profiles are read from a float copy of the part of the
-    # image around the region and the first quad (outside it: black, which
-    # is never top-coloured, so no edge point comes from there).
-    margin = int(np.ceil(p.profile_half_px)) + 8
-    low = np.floor(np.minimum(corners.min(axis=0), [x0, y0])) - margin
-    high = np.ceil(np.maximum(corners.max(axis=0), [x1, y1])) + margin
-    rx0, ry0 = np.maximum(low, 0).astype(int)
-    rx1, ry1 = np.minimum(high, [width, height]).astype(int)
-    roi_origin = np.array([rx0, ry0], float)
-    rgbf = rgb[ry0:ry1, rx0:rx1].astype(np.float32)
-    support = np.zeros(NUM_CORNERS)
-    rms = np.full(NUM_CORNERS, np.nan)
-    for _ in range(p.refine_iterations):
-        if signed_area(polygon=corners) > 0:
-            corners = corners[::-1].copy()
-        centre = corners.mean(axis=0)
-        # The profiles of the four sides, read in one go.
-        sides = []
-        for i in range(NUM_CORNERS):
-            a, b = corners[i], corners[(i + 1) % NUM_CORNERS]
-            length = float(np.linalg.norm(b - a))
-            direction = (b - a) / max(length, 1e-9)
-            normal = np.array([-direction[1], direction[0]])
-            if normal @ (0.5 * (a + b) - centre) < 0:
-                normal = -normal
-            num = max(int(length * (1 - 2 * p.edge_trim)), 2)
-            t = np.linspace(p.edge_trim, 1 - p.edge_trim, num)
-            sides.append((a + t[:, None] * (b - a), normal, length))
-        points = np.concatenate([pts for pts, _, _ in sides])
-        normals = np.concatenate(
-            [np.broadcast_to(n, pts.shape) for pts, n, _ in sides]
-        )
-        s0_all, ok_all = edge_offsets(
-            rgbf=rgbf,
-            points=points - roi_origin,
-            normals=normals,
-            half=p.profile_half_px,
-            step=p.profile_step_px,
-            inside_hue=p.top_hue,
-            outside_hues=(p.top_hue, p.patch_hue),
-            params=p,
-            min_contrast=p.min_contrast,
-        )
-        lines = []
-        start = 0
-        for i, (pts, normal, length) in enumerate(sides):
-            s0 = s0_all[start : start + len(pts)]
-            ok = _erode_runs(
-                ok_all[start : start + len(pts)], p.edge_erode_samples
-            )
-            start += len(pts)
-            edge = pts[ok] + s0[ok, None] * normal
-            if len(edge) < 2:
-                support[i] = 0.0
-                lines.append(None)
-                continue
-            point, d, rms[i], used = _fit_line(edge, p.max_residual_px)
-            support[i] = used / max(length, 1e-9)
-            lines.append((point, d))
-        if any(line is None for line in lines):
-            return BoxDetection.invalid(
-                "an edge of the top is not seen",
-                top_area_px=top_area,
-                edge_support=support,
-            )
-        new = []
-        for i in range(NUM_CORNERS):
-            (pa, da), (pb, db) = lines[i - 1], lines[i]
-            new.append(intersect_lines(p1=pa, d1=da, p2=pb, d2=db))
-        corners = np.array(new)
-        if not np.all(np.isfinite(corners)):
-            return BoxDetection.invalid(
-                "parallel edges", top_area_px=top_area, edge_support=support
-            )
-
-    diagnostics = dict(
-        top_area_px=top_area, edge_support=support, edge_rms_px=rms
+    return _TopRegion(
+        area=top_area, box=(x0, y0, x1, y1), contour=contour, hull=hull
     )
-    if np.any(support < p.min_edge_support):
-        return BoxDetection.invalid(
+
+
+def _check_quad(
+    *,
+    corners: np.ndarray,
+    diagnostics: dict,
+    image_size: tuple[int, int],
+    params: BoxDetectionParams,
+) -> None:
+    """The plausibility of the refined quad (adds ``quad_area_px``)."""
+    p = params
+    width, height = image_size
+    if np.any(diagnostics["edge_support"] < p.min_edge_support):
+        raise Rejected(
             "an edge of the top has too little support", **diagnostics
         )
-    if not _is_convex(corners):
-        return BoxDetection.invalid("quadrilateral not convex", **diagnostics)
+    if not is_convex(corners=corners):
+        raise Rejected("quadrilateral not convex", **diagnostics)
     quad_area = abs(signed_area(polygon=corners))
     diagnostics["quad_area_px"] = quad_area
-    angles = _corner_angles_deg(corners)
+    angles = corner_angles_deg(corners=corners)
     if np.any(angles < p.min_corner_angle_deg) or np.any(
         angles > p.max_corner_angle_deg
     ):
-        return BoxDetection.invalid("implausible corner angles", **diagnostics)
-    ratio = top_area / max(quad_area, 1e-9)
+        raise Rejected("implausible corner angles", **diagnostics)
+    ratio = diagnostics["top_area_px"] / max(quad_area, 1e-9)
     if not (p.min_area_ratio <= ratio <= p.max_area_ratio):
-        return BoxDetection.invalid(
+        raise Rejected(
             "top region area does not match the quadrilateral", **diagnostics
         )
     if np.any(corners < -0.5) or np.any(
         corners > np.array([width - 0.5, height - 0.5])
     ):
-        return BoxDetection.invalid(
-            "a corner is outside the image", **diagnostics
-        )
+        raise Rejected("a corner is outside the image", **diagnostics)
 
+
+def _ordered_at_patch(
+    *,
+    corners: np.ndarray,
+    magenta: np.ndarray,
+    diagnostics: dict,
+    params: BoxDetectionParams,
+) -> np.ndarray:
+    """Step 7: the corners from the one at the patch, checked in face
+    coordinates (adds the patch's diagnostics, rolls the sides')."""
+    p = params
+    height, width = magenta.shape[:2]
     # The patch: magenta pixels inside the quadrilateral.
     px0, py0 = np.maximum(np.floor(corners.min(axis=0)), 0).astype(int)
     px1, py1 = np.minimum(
@@ -697,7 +393,7 @@ def detect_box_top(
     patch_area = float(moments["m00"])
     diagnostics["patch_area_px"] = patch_area
     if patch_area < p.min_patch_area_px:
-        return BoxDetection.invalid("patch not seen", **diagnostics)
+        raise Rejected("patch not seen", **diagnostics)
     patch_centroid = offset + np.array(
         [moments["m10"] / patch_area, moments["m01"] / patch_area]
     )
@@ -705,9 +401,7 @@ def detect_box_top(
     distance = np.linalg.norm(corners - patch_centroid, axis=1)
     order = np.argsort(distance)
     if distance[order[0]] > p.max_patch_corner_ratio * distance[order[1]]:
-        return BoxDetection.invalid(
-            "patch not clearly at one corner", **diagnostics
-        )
+        raise Rejected("patch not clearly at one corner", **diagnostics)
     # Counter-clockwise on the screen (negative shoelace), from the patch.
     shift = -int(order[0])
     corners = np.roll(corners, shift, axis=0)
@@ -728,9 +422,53 @@ def detect_box_top(
         & (st[:, 1] <= t1 + tol)
     )
     if on_square.mean() < p.min_patch_on_square:
-        return BoxDetection.invalid(
-            "patch not where it belongs on the face", **diagnostics
+        raise Rejected("patch not where it belongs on the face", **diagnostics)
+    return corners
+
+
+def detect_box_top(
+    *, rgb: np.ndarray, params: BoxDetectionParams | None = None
+) -> BoxDetection:
+    """Detects the box's top face in an RGB image (H, W, 3) uint8.
+
+    See the module docstring for the method. Returns a
+    :class:`BoxDetection`; its ``corners`` are in the object-fixed order
+    (corner 0 at the magenta patch, then counter-clockwise seen from
+    above) and its ``centroid`` is the intersection of the diagonals.
+    """
+    p = BoxDetectionParams() if params is None else params
+    rgb = as_rgb(rgb)
+    try:
+        magenta, top = _colour_masks(rgb=rgb, params=p)
+        region = _top_region(top=top, params=p)
+        corners = initial_quad(
+            hull=region.hull, contour=region.contour.astype(float), params=p
         )
+        if corners is None:
+            raise Rejected(
+                "no quadrilateral in the hull", top_area_px=region.area
+            )
+        corners, support, rms = refined_corners(
+            rgb=rgb,
+            box=region.box,
+            top_area=region.area,
+            corners=corners,
+            params=p,
+        )
+        diagnostics = dict(
+            top_area_px=region.area, edge_support=support, edge_rms_px=rms
+        )
+        _check_quad(
+            corners=corners,
+            diagnostics=diagnostics,
+            image_size=(rgb.shape[1], rgb.shape[0]),
+            params=p,
+        )
+        corners = _ordered_at_patch(
+            corners=corners, magenta=magenta, diagnostics=diagnostics, params=p
+        )
+    except Rejected as rejected:
+        return BoxDetection.invalid(rejected.reason, **rejected.diagnostics)
     return BoxDetection(
         corners=corners,
         centroid=quad_centroid(corners=corners),

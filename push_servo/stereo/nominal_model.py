@@ -1,7 +1,7 @@
 """The controller's nominal stereo model, made from what a bench knows.
 
 The controller may use a nominal stereo-rig model (intrinsics and baseline)
-that is deliberately off from the simulated cameras (design.md). This module
+that is deliberately off from the simulated cameras. This module
 makes it from the scenario's head description and a relative error, and
 picks the user-defined virtual composite cameras of P2 sec. II-C for a
 workspace in front of the head.

@@ -27,6 +27,7 @@ from push_servo.park.motion import (
 )
 from push_servo.park.phases import (
     Frame,
+    Outcome,
     Phase,
     Setup,
     SupervisorState,
@@ -79,6 +80,7 @@ def wait_step(
     )
     if isinstance(move, Refused):
         state.plan = refused_plan()
+        state.outcome = Outcome.REFUSED
         return state, Phase.FAILED
     state.prediction = move.prediction
     if move.turn is None:
@@ -152,11 +154,25 @@ def _begin_contact(frame: Frame, state: SupervisorState) -> None:
 def move_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
-    """LIFT, ABOVE, DOWN, CONTACT: the next segment once all have ended."""
+    """LIFT, ABOVE, DOWN, CONTACT: the next segment once all have ended
+    and every marker has reached its segment's end (else, after
+    ``approach_timeout``, FAILED: the approach is blocked)."""
     config = setup.config
     if not segments_done(state, margin=config.segment_settle_time):
         return state, state.phase
     state = state.copy()
+    short = max(
+        float(np.linalg.norm(p - arm.p1))
+        for p, arm in zip(frame.p_ClT, state.arms, strict=True)
+    )
+    if short > config.approach_tolerance:
+        state.blocked_time += setup.period
+        if state.blocked_time < config.approach_timeout:
+            return state, state.phase
+        hold_here(frame, state, setup)
+        state.outcome = Outcome.APPROACH_BLOCKED
+        return state, Phase.FAILED
+    state.blocked_time = 0.0
     phase = state.phase
     if phase == Phase.CONTACT:
         _begin_contact(frame, state)
@@ -188,6 +204,19 @@ def move_step(
             speed=speed,
         )
     return state, after
+
+
+def hold_here(frame: Frame, state: SupervisorState, setup: Setup) -> None:
+    """Every marker holds where the controller sees it now."""
+    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+        start_segment(
+            arm,
+            start=p,
+            end=p,
+            clock=state.clock,
+            speed=setup.config.approach_speed,
+            min_time=setup.config.min_segment_time,
+        )
 
 
 def start_retreat(
@@ -225,4 +254,8 @@ def retreat_step(
         state.reset_stall()
         state.settle = 0.0
         return state, Phase.WAIT
-    return state, Phase.FAILED if state.stalled else Phase.DONE
+    if state.stalled:
+        state.outcome = Outcome.PUSH_STALLED
+        return state, Phase.FAILED
+    state.outcome = Outcome.PARKED
+    return state, Phase.DONE

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from push_servo.park.phases import OUTCOME_TEXT, Outcome
 from push_servo.scene.scenario import CampaignConfig, Scenario
 
 _DEFAULT = CampaignConfig()
@@ -110,22 +111,31 @@ DISTRIBUTIONS = {"default": draw_default}
 
 
 def failure_reason(report: dict) -> str | None:
-    """Why an episode failed (None if it succeeded), from its report."""
+    """Why an episode failed (None if it succeeded), from its report.
+
+    What only ground truth shows comes first (a collision, a tipped box),
+    then the supervisor's own outcome when it ended the episode, then what
+    the report tells of an episode that ran out of time or ended parked in
+    the image but not on the table.
+    """
     if report["success"]:
         return None
     contacts = report["contacts"]
-    if report["final_phase"] == "WAIT" or report.get("plan_status") == (
-        "not seen"
-    ):
-        return "features lost: the box or a marker never seen in both images"
-    if not report.get("planned", True):
-        return "unpushable: no feasible push direction (planner refused)"
     if contacts["arm_arm"]["samples"] or contacts["arm_table"]["samples"]:
         return "collision: an arm touched the other arm or the table"
     if contacts["arm_box"]["samples"]:
         return "collision: an arm link hit the box"
     if report["max_box_tilt_deg"] > 5.0:
         return "the box tipped"
+    outcome = report.get("outcome")
+    if outcome in _SUPERVISOR_FAILURES:
+        return outcome
+    if report["final_phase"] == "WAIT" or report.get("plan_status") == (
+        "not seen"
+    ):
+        return "features lost: the box or a marker never seen in both images"
+    if not report.get("planned", True):
+        return "unpushable: no feasible push direction (planner refused)"
     if report["features_lost_s"] > 1.0:
         return "features lost"
     if report["final_phase"] == "TURN":
@@ -135,7 +145,20 @@ def failure_reason(report: dict) -> str | None:
         return "unpushable: the forward-only turn bound (predicted)"
     if report["final_phase"] in ("DONE", "RETREAT"):
         return "slip: parked in the image but not on the table"
+    if outcome == OUTCOME_TEXT[Outcome.RUNNING]:
+        return f"timeout: still in {report['final_phase']} at the time limit"
     return (
         "slip: the box did not follow the law as the rollout did "
         "(predicted to converge)"
     )
+
+
+_SUPERVISOR_FAILURES = {
+    OUTCOME_TEXT[o]
+    for o in (
+        Outcome.NOT_SEEN,
+        Outcome.REFUSED,
+        Outcome.FEATURES_LOST,
+        Outcome.APPROACH_BLOCKED,
+    )
+}

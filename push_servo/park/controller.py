@@ -112,6 +112,7 @@ def BuildParkController(
 
     Input ports: ``left_image``, ``right_image``, ``{arm}_state``.
     Output ports: ``{arm}_torque``, and for logs and plots ``phase``,
+    ``outcome``,
     ``polar_state``, ``object_velocity``, ``pushing_points``, ``plan``,
     ``box_corners``, ``{arm}_marker`` (left image), ``{arm}_X_s``,
     ``{arm}_X_sd``, ``{arm}_R_ClB`` (the rotation estimate).
@@ -328,6 +329,7 @@ def BuildParkController(
         builder.ExportOutput(stereo.GetOutputPort("R_ClW"), f"{n}_R_ClB")
 
     builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")
+    builder.ExportOutput(supervisor.GetOutputPort("outcome"), "outcome")
     for name in ("polar_state", "object_velocity", "pushing_points"):
         builder.ExportOutput(polar.GetOutputPort(name), name)
     builder.ExportOutput(supervisor.GetOutputPort("plan"), "plan")

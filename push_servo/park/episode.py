@@ -14,6 +14,7 @@ import time
 import numpy as np
 from pydrake.geometry import Meshcat
 
+from push_servo.park.campaign import failure_reason
 from push_servo.park.contact_monitor import contact_summary
 from push_servo.park.diagram import (
     LOG_PERIOD,
@@ -21,7 +22,7 @@ from push_servo.park.diagram import (
     ParkDiagram,
     box_pose_errors,
 )
-from push_servo.park.phases import Phase
+from push_servo.park.phases import OUTCOME_TEXT, Outcome, Phase
 from push_servo.pushing.plan import PushPlan, plan_status
 from push_servo.scene.scenario import Scenario
 from push_servo.simulate import (
@@ -135,7 +136,7 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
     contacts = contact_summary(
         monitor.get_output_port().Eval(monitor.GetMyContextFromRoot(context))
     )
-    return {
+    report = {
         "success": bool(
             position < SUCCESS_POSITION_M and abs(yaw) < SUCCESS_YAW_DEG
         ),
@@ -162,9 +163,12 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
         "features_lost_s": _lost_time(built, context),
         "contacts": contacts,
         "final_phase": phase.name,
+        "outcome": OUTCOME_TEXT[Outcome(int(out("outcome")[0]))],
         "final_rho_px": float(polar[0]),
         "final_phi_deg": math.degrees(float(polar[2])),
         "sim_time_s": sim_time,
         "wall_time_s": wall,
         "realtime_factor": sim_time / wall,
     }
+    report["failure_reason"] = failure_reason(report)
+    return report

@@ -49,10 +49,11 @@ TRANSITIONS: dict[Phase, tuple[Phase, ...]] = {
     # Plan from the image: the first move, or FAILED when no push is
     # feasible or the features are never seen.
     Phase.WAIT: (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
-    Phase.LIFT: (Phase.ABOVE,),
-    Phase.ABOVE: (Phase.DOWN,),
-    Phase.DOWN: (Phase.CONTACT,),
-    Phase.CONTACT: (Phase.TURN, Phase.PUSH),
+    # A move whose markers stay short of their waypoints is blocked.
+    Phase.LIFT: (Phase.ABOVE, Phase.FAILED),
+    Phase.ABOVE: (Phase.DOWN, Phase.FAILED),
+    Phase.DOWN: (Phase.CONTACT, Phase.FAILED),
+    Phase.CONTACT: (Phase.TURN, Phase.PUSH, Phase.FAILED),
     Phase.TURN: (Phase.RETREAT,),
     Phase.PUSH: (Phase.RETREAT,),
     # After a turn, plan the push from the new image (WAIT).
@@ -60,9 +61,40 @@ TRANSITIONS: dict[Phase, tuple[Phase, ...]] = {
     Phase.DONE: (),
     Phase.FAILED: (),
 }
-"""The phases each phase may hand over to (besides staying)."""
+"""The phases each phase's step may hand over to (besides staying).
+Besides, ``steps.advance`` ends any phase in FAILED when the features stay
+lost for longer than ``features_lost_timeout``."""
 
 TERMINAL = (Phase.DONE, Phase.FAILED)
+
+
+class Outcome(enum.IntEnum):
+    """How an episode ended, by the supervisor's own judgement (images
+    only; the scorer adds what only ground truth shows)."""
+
+    RUNNING = 0
+    PARKED = 1
+    NOT_SEEN = 2
+    REFUSED = 3
+    FEATURES_LOST = 4
+    APPROACH_BLOCKED = 5
+    PUSH_STALLED = 6
+
+
+OUTCOME_TEXT = {
+    Outcome.RUNNING: "running",
+    Outcome.PARKED: "parked in the image",
+    Outcome.NOT_SEEN: (
+        "features never seen: the box or a marker not in both images"
+    ),
+    Outcome.REFUSED: "unpushable: no feasible move (planner refused)",
+    Outcome.FEATURES_LOST: "features lost: the box or a marker hidden too long",
+    Outcome.APPROACH_BLOCKED: (
+        "approach blocked: a marker stopped short of its waypoint"
+    ),
+    Outcome.PUSH_STALLED: "stalled: the push made no progress",
+}
+"""One line per outcome, for reports."""
 MOVES = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
 """Phases that follow a straight minimum-jerk segment (``park.motion``)."""
 
@@ -125,6 +157,10 @@ class SupervisorState:
     progress, the best ``rho`` and ``|phi|`` so far, ``stalled``.
     ``pushes``: pushes planned so far.
 
+    Watchdogs: ``outcome`` once the episode has ended; ``lost_time``, the
+    time since the features were last all seen; ``blocked_time``, how
+    long a move's markers have stayed short of their waypoints.
+
     Turn first: ``turning`` while it is under way, ``turned`` once done,
     its ``turn_sense`` (+1 / -1, object frame), ``turn_phi0`` (phi_bar at
     its start), ``turn_H0`` and ``turn_T0`` (the top face's homography and
@@ -134,6 +170,7 @@ class SupervisorState:
     """
 
     phase: Phase = _scalar(Phase, Phase.WAIT)
+    outcome: Outcome = _scalar(Outcome, Outcome.RUNNING)
     clock: float = _scalar()
     t_last: float = _scalar()
     enabled: bool = _scalar(bool, False)
@@ -162,6 +199,8 @@ class SupervisorState:
     turn_angle: float = _scalar()
     turn_target: float = _scalar()
     turn_slope: float = _scalar()
+    lost_time: float = _scalar()
+    blocked_time: float = _scalar()
     arms: tuple[ArmState, ...] = dc.field(default=(), metadata={"kind": "arms"})
 
     def copy(self) -> "SupervisorState":

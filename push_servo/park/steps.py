@@ -3,8 +3,9 @@
 ``advance`` is what ``PushSupervisor`` calls once per camera frame. It
 keeps the phase clock (which runs only while every feature is seen: when
 one is lost the arms hold still and the phase waits, P2 sec. V), follows a
-zoom of the cameras, gives up in WAIT when the features are never seen,
-and calls the step of the current phase from ``STEPS``. Every hand-over
+zoom of the cameras, gives up in WAIT when the features are never seen
+and in any phase when they stay lost for ``features_lost_timeout``, and
+calls the step of the current phase from ``STEPS``. Every hand-over
 is checked against ``phases.TRANSITIONS``.
 """
 
@@ -20,6 +21,7 @@ from push_servo.park.phases import (
     TERMINAL,
     TRANSITIONS,
     Frame,
+    Outcome,
     Phase,
     Setup,
     SupervisorState,
@@ -76,22 +78,29 @@ def advance(
 ) -> SupervisorState:
     """The supervisor's state after the update at ``frame.t``."""
     state = state.copy()
+    config = setup.config
     ok = frame.features_ok
+    dt = frame.t - state.t_last
     if state.enabled:
-        state.clock += frame.t - state.t_last
+        state.clock += dt
     state.t_last = frame.t
     state.enabled = ok
     phase = state.phase
     if phase != Phase.WAIT:
         follow_zoom(state, zoom=frame.zoom)
     first = state.pushes == 0 and not state.turned
-    if (
-        phase == Phase.WAIT
-        and first
-        and not ok
-        and frame.t > setup.config.wait_timeout
+    never_seen = phase == Phase.WAIT and first
+    state.lost_time = 0.0 if ok else state.lost_time + dt
+    if never_seen and not ok and frame.t > config.wait_timeout:
+        phase = Phase.FAILED
+        state.outcome = Outcome.NOT_SEEN
+    elif (
+        not never_seen
+        and phase not in TERMINAL
+        and state.lost_time > config.features_lost_timeout
     ):
-        phase = Phase.FAILED  # Never saw the box and both markers.
+        phase = Phase.FAILED  # The arms already hold still.
+        state.outcome = Outcome.FEATURES_LOST
     elif ok and phase not in TERMINAL:
         state, phase = STEPS[phase](frame, state, setup)
         if phase != state.phase and phase not in TRANSITIONS[state.phase]:

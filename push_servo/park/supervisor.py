@@ -64,6 +64,7 @@ class PushSupervisor(LeafSystem):
         - prediction
         - target_corners
         - phase
+        - outcome
         - tool_left
         - tool_right
         - <arm>_X_sd
@@ -82,7 +83,8 @@ class PushSupervisor(LeafSystem):
       points are re-expressed (``steps.follow_zoom``).
     - ``plan``: the current ``PushPlan`` (``pushing.plan``);
       ``prediction``: the planner's rollout verdict; ``target_corners``:
-      the goal in the current image; ``phase``: a ``Phase``.
+      the goal in the current image; ``phase``: a ``Phase``; ``outcome``:
+      an ``Outcome`` (RUNNING until the episode ends).
     - ``tool_left``, ``tool_right``: the markers of the arms that take the
       left and right pushing points, for ``PusherAllocation``.
     - ``<arm>_X_sd``, ``<arm>_Xdot_sd``: the desired marker point and
@@ -153,6 +155,12 @@ class PushSupervisor(LeafSystem):
             "phase",
             1,
             lambda c, o: o.SetFromVector([float(self._view(c).phase)]),
+            prerequisites_of_calc=xd,
+        )
+        self.DeclareVectorOutputPort(
+            "outcome",
+            1,
+            lambda c, o: o.SetFromVector([float(self._view(c).outcome)]),
             prerequisites_of_calc=xd,
         )
         transfer = self.input_port_ticket(

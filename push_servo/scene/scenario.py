@@ -303,6 +303,14 @@ class ParkConfig:
     # it ends, so that the arms have caught up.
     min_segment_time: float = 0.5
     segment_settle_time: float = 0.3
+    # Watchdogs. A move is blocked when, after its segment and settling, a
+    # marker (as the controller triangulates it) is still farther than
+    # approach_tolerance (m, nominal 3-D) from the segment's end for
+    # approach_timeout (s). The features may be lost (the arms hold still)
+    # for at most features_lost_timeout (s) at a time.
+    approach_tolerance: float = 0.02
+    approach_timeout: float = 2.0
+    features_lost_timeout: float = 5.0
 
 
 @dc.dataclass

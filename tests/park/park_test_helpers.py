@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from push_servo.park.motion import desired_point
 from push_servo.park.phases import (
     Frame,
     Setup,
@@ -49,7 +50,7 @@ class Bench:
         head = self.scenario.stereo_head
         self.rig = true_rig(config=head)
         X_WCl, _ = stereo_camera_poses(config=head)
-        self.X_ClW = X_WCl.inverse()
+        self.X_WCl, self.X_ClW = X_WCl, X_WCl.inverse()
         self.size = tuple(self.scenario.box.size)
         target, _ = self.corners(pose=self.scenario.box.goal)
         self.models = SupervisorModels(
@@ -74,6 +75,17 @@ class Bench:
 
     def to_Cl(self, p_W) -> np.ndarray:
         return (self.X_ClW @ np.asarray(p_W, float).T).T
+
+    def tracked_markers_W(self, *, state, t) -> np.ndarray:
+        """Where perfectly tracking arms put the markers at ``t``: on their
+        desired points (the bench's nominal rig is the true one). The
+        home markers before the first plan."""
+        if not np.any(state.plane_n):
+            return HOME_MARKERS_W
+        points = [
+            desired_point(state=state, arm=arm, t=t)[0] for arm in state.arms
+        ]
+        return (self.X_WCl @ np.array(points).T).T
 
     def corners(self, *, pose) -> tuple[np.ndarray, np.ndarray]:
         """The box top's corners in the left and right images."""

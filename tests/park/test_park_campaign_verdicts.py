@@ -5,6 +5,7 @@ import copy
 import pytest
 
 from push_servo.park.campaign import failure_reason
+from push_servo.park.phases import OUTCOME_TEXT, Outcome
 
 _NONE = {"max_force_N": 0.0, "samples": 0}
 _REPORT = {
@@ -47,6 +48,20 @@ def _report(**changes):
         (dict(plan_prediction={"converges": False}), "unpushable: the"),
         (dict(final_phase="DONE"), "slip: parked in the image"),
         (dict(), "slip: the box did not follow"),
+        (dict(outcome="running"), "timeout: still in PUSH"),
+        (
+            dict(outcome="stalled: the push made no progress"),
+            "slip: the box did not follow",
+        ),
+        (
+            dict(outcome=OUTCOME_TEXT[Outcome.APPROACH_BLOCKED]),
+            "approach blocked",
+        ),
+        (dict(outcome=OUTCOME_TEXT[Outcome.FEATURES_LOST]), "features lost"),
+        (
+            dict(outcome=OUTCOME_TEXT[Outcome.FEATURES_LOST], arm_arm=True),
+            "collision",
+        ),
     ],
 )
 def test_each_failure_gets_its_class(changes, reason):

@@ -12,6 +12,7 @@ from push_servo.park.approach import plane_of, wait_step
 from push_servo.park.motion import behind_contact, desired_point, waypoint
 from push_servo.park.phases import (
     TRANSITIONS,
+    Outcome,
     Phase,
     SupervisorState,
     initial_state,
@@ -33,11 +34,26 @@ def _rotate(yaw_deg, v):
     return np.array([[c, -s], [s, c]]) @ v
 
 
-def _run(bench, *, pose, polar_in_push=None, until, t_max=60.0, t0=0.0):
+def _run(
+    bench,
+    *,
+    pose,
+    polar_in_push=None,
+    until,
+    t_max=60.0,
+    t0=0.0,
+    markers=None,
+    state=None,
+    valid=None,
+):
     """Advances the supervisor over frames at the camera rate (the box
-    standing still at ``pose``) until ``until(state)``. Returns the state
-    and the phases visited, in order."""
-    state, t = initial_state(), t0
+    standing still at ``pose``) until ``until(state)``. The markers follow
+    their desired points exactly (or ``markers(state, t)``); the features
+    are seen while ``valid(state, t)`` (always by default). Returns the
+    state and the phases visited, in order."""
+    if state is None:
+        state = initial_state()
+    t = max(t0, state.t_last)
     visited = [state.phase]
     while not until(state) and t < t_max:
         t += bench.setup.period
@@ -47,6 +63,10 @@ def _run(bench, *, pose, polar_in_push=None, until, t_max=60.0, t0=0.0):
             pose=pose,
             plan=state.plan if state.push_plan() else None,
             polar_state=polar_in_push if pushing else None,
+            valid=True if valid is None else valid(state, t),
+            markers_W=markers(state, t)
+            if markers
+            else bench.tracked_markers_W(state=state, t=t),
         )
         state = advance(frame, state, bench.setup)
         if state.phase != visited[-1]:
@@ -133,6 +153,7 @@ def test_the_phases_follow_the_table_to_done():
         Phase.DONE,
     ]
     assert state.pushes == 1 and not state.stalled
+    assert state.outcome == Outcome.PARKED
 
 
 def test_a_turn_is_followed_by_a_lift_and_a_new_plan():
@@ -175,25 +196,24 @@ def test_a_stall_ends_the_push_and_the_episode_fails():
     start = state.clock
     state, visited = _run_from(bench, state, polar_state=stuck)
     assert visited[:2] == [Phase.RETREAT, Phase.FAILED]
-    assert state.stalled
+    assert state.stalled and state.outcome == Outcome.PUSH_STALLED
     # It gave up after stall_time, not before.
     stall = bench.setup.config.stall_time
     assert state.clock - start >= stall
 
 
 def _run_from(bench, state, *, polar_state, t_max=30.0):
-    visited = []
-    t = state.t_last
-    while state.phase not in (Phase.DONE, Phase.FAILED) and t < t_max + 60:
-        t += bench.setup.period
-        frame = bench.frame(
-            t=t, pose=START, plan=state.plan, polar_state=polar_state
-        )
-        state = advance(frame, state, bench.setup)
-        if not visited or state.phase != visited[-1]:
-            if state.phase != Phase.PUSH:
-                visited.append(state.phase)
-    return state, visited
+    """From ``state``, with a scripted polar state in PUSH: the phases
+    visited after PUSH."""
+    state, visited = _run(
+        bench,
+        pose=START,
+        polar_in_push=polar_state,
+        until=lambda s: s.phase in (Phase.DONE, Phase.FAILED),
+        state=state,
+        t_max=state.t_last + t_max,
+    )
+    return state, [p for p in visited if p != Phase.PUSH]
 
 
 def test_lost_features_hold_the_arms_and_the_clock():
@@ -275,6 +295,7 @@ def test_features_never_seen_end_in_failed_at_the_wait_timeout():
         )
         state = advance(frame, state, bench.setup)
     assert state.phase == Phase.FAILED
+    assert state.outcome == Outcome.NOT_SEEN
     assert timeout < t <= timeout + 2 * bench.setup.period
 
 
@@ -284,3 +305,66 @@ def test_a_step_that_breaks_the_table_is_refused(monkeypatch):
     frame = bench.frame(t=0.04, pose=START)
     with pytest.raises(RuntimeError, match="TRANSITIONS"):
         advance(frame, initial_state(), bench.setup)
+
+
+def test_a_blocked_approach_ends_in_failed_within_its_timeout():
+    """The markers stay at home (an arm that cannot move): the episode
+    ends when the first move should have ended, plus its settling and the
+    approach timeout, with the outcome named."""
+    bench = Bench()
+    config = bench.setup.config
+    above = []
+
+    def until(s):
+        if s.phase == Phase.ABOVE and not above:
+            above.append(max(a.t0 + a.T for a in s.arms))
+        return s.phase in (Phase.DONE, Phase.FAILED)
+
+    state, visited = _run(
+        bench,
+        pose=START,
+        markers=lambda s, t: HOME_MARKERS_W,
+        until=until,
+    )
+    assert visited == [Phase.WAIT, Phase.ABOVE, Phase.FAILED]
+    assert state.outcome == Outcome.APPROACH_BLOCKED
+    segment_end = above[0]
+    limit = config.segment_settle_time + config.approach_timeout
+    assert state.clock <= segment_end + limit + 2 * bench.setup.period
+    assert state.clock >= segment_end + limit - 2 * bench.setup.period
+    # The arms hold where they are, not at the waypoint they missed.
+    for arm in state.arms:
+        np.testing.assert_array_equal(arm.p0, arm.p1)
+
+
+def test_features_lost_for_too_long_end_the_episode():
+    bench = Bench()
+    timeout = bench.setup.config.features_lost_timeout
+    lost_from = []
+
+    def valid(state, t):
+        if state.phase == Phase.DOWN and not lost_from:
+            lost_from.append(t)
+        return not lost_from
+
+    state, visited = _run(
+        bench,
+        pose=START,
+        valid=valid,
+        until=lambda s: s.phase in (Phase.DONE, Phase.FAILED),
+    )
+    assert visited == [Phase.WAIT, Phase.ABOVE, Phase.DOWN, Phase.FAILED]
+    assert state.outcome == Outcome.FEATURES_LOST
+    assert state.t_last - lost_from[0] == pytest.approx(timeout, abs=0.1)
+
+
+def test_no_face_towards_the_arms_is_refused():
+    config = dc.replace(ParkConfig(), arm_side_cone_deg=0.1)
+    bench = Bench(config=config)
+    state, visited = _run(
+        bench,
+        pose=START,
+        until=lambda s: s.phase in (Phase.DONE, Phase.FAILED),
+    )
+    assert visited == [Phase.WAIT, Phase.FAILED]
+    assert state.outcome == Outcome.REFUSED

@@ -315,6 +315,9 @@ def _check_park(c: _Checker) -> None:
         "park.stall_rho_px",
         "park.stall_phi_deg",
         "park.min_segment_time",
+        "park.approach_tolerance",
+        "park.approach_timeout",
+        "park.features_lost_timeout",
     )
     c.nonnegative(
         "park.terminal_rho_px",

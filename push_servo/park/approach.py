@@ -178,18 +178,12 @@ def move_step(
         _begin_contact(frame, state)
         return state, Phase.TURN if state.turning else Phase.PUSH
     standoff = config.fingertip_radius + config.standoff
-    behind, height, speed, after = {
-        Phase.LIFT: (
-            standoff,
-            config.clearance,
-            config.approach_speed,
-            Phase.ABOVE,
-        ),
-        Phase.ABOVE: (standoff, 0.0, config.approach_speed, Phase.DOWN),
+    behind, height, after = {
+        Phase.LIFT: (standoff, config.clearance, Phase.ABOVE),
+        Phase.ABOVE: (standoff, 0.0, Phase.DOWN),
         Phase.DOWN: (
             config.fingertip_radius - config.preload,
             0.0,
-            config.contact_speed,
             Phase.CONTACT,
         ),
     }[phase]
@@ -201,7 +195,10 @@ def move_step(
             setup=setup,
             behind=behind,
             height=height,
-            speed=speed,
+            # These moves take min_segment_time: the timing the shipped
+            # campaign parks with (the speed-limited timing, 1.875 x
+            # distance / speed, was never in effect for them; see README).
+            speed=None,
         )
     return state, after
 

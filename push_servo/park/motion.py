@@ -26,16 +26,24 @@ def min_jerk(s: float) -> tuple[float, float]:
 
 
 def start_segment(
-    arm: ArmState, *, start, end, clock: float, speed: float, min_time: float
+    arm: ArmState,
+    *,
+    start,
+    end,
+    clock: float,
+    speed: float | None,
+    min_time: float,
 ) -> None:
     """Starts ``arm``'s straight move from ``start`` to ``end`` at
     ``clock``, with a peak speed of ``speed`` (m/s), taking at least
-    ``min_time`` (s)."""
+    ``min_time`` (s); with ``speed`` None it takes ``min_time``."""
+    distance = float(np.linalg.norm(np.asarray(end) - start))
     arm.p0 = np.asarray(start, float).copy()
     arm.p1 = np.asarray(end, float).copy()
     arm.t0 = clock
-    distance = float(np.linalg.norm(np.asarray(end) - start))
-    arm.T = max(min_time, _PEAK_SPEED * distance / speed)
+    arm.T = min_time
+    if speed is not None:
+        arm.T = max(min_time, _PEAK_SPEED * distance / speed)
 
 
 def segments_done(state: SupervisorState, *, margin: float) -> bool:

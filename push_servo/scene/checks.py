@@ -303,7 +303,6 @@ def _check_park(c: _Checker) -> None:
         "park.max_push_speed_px",
         "park.clearance",
         "park.approach_speed",
-        "park.contact_speed",
         "park.fingertip_radius",
         "park.rho_tol_px",
         "park.phi_tol_deg",

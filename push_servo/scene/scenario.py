@@ -231,7 +231,6 @@ class ParkConfig:
     standoff: float = 0.06
     clearance: float = 0.10
     approach_speed: float = 0.15
-    contact_speed: float = 0.03
     preload: float = 0.003
     max_lead: float = 0.01
     max_side_lead: float = 0.03
@@ -298,9 +297,10 @@ class ParkConfig:
     # The end pusher's distance from its face's end (m); the other pushes
     # at the middle of its face.
     turn_corner_margin: float = 0.04
-    # A straight move (LIFT, ABOVE, DOWN, CONTACT, RETREAT) takes at least
-    # min_segment_time (s); the next starts segment_settle_time (s) after
-    # it ends, so that the arms have caught up.
+    # A straight move takes at least min_segment_time (s), and a move that
+    # starts where the last one ended (ABOVE after LIFT, DOWN, CONTACT)
+    # takes exactly that; the next starts segment_settle_time (s) after it
+    # ends, so that the arms have caught up.
     min_segment_time: float = 0.5
     segment_settle_time: float = 0.3
     # Watchdogs. A move is blocked when, after its segment and settling, a

@@ -1,113 +1,161 @@
-"""Where the time of a parking run goes: a profile split by component.
+"""The parking loop against its own floor, in one run.
 
-    python benchmarks/bench_park.py [--duration 8]
+    python benchmarks/bench_park.py [--duration 8] [--json OUT.json]
 
-Simulates the default park scenario under cProfile and groups the time by
-the Python code of each component; what is left is Drake's C++ (the plant
-step and the VTK rendering of both cameras). cProfile slows the Python
-parts, so read the shares, not the absolute figures, and compare with the
-realtime factor of an unprofiled run printed first.
+Runs, in this process, on the default park scenario and for the same
+simulated time (from t = 0):
 
-The C++ rest is then split with two direct measurements from the same run:
-the plant alone (the scene without cameras, arms held, same duration) and
-the rendering (two cameras x 25 Hz x duration x the measured time of one
-640x480 frame, ``bench_scene.time_render``).
+(a) floor: the scene with both cameras rendering at their rate and the
+    arms held by Drake's C++ ``InverseDynamicsController``;
+(b) the same without cameras;
+(c) the parking diagram with rendered features (cameras and OpenCV);
+(d) the parking diagram with projected features (``perception.mode:
+    projected``), when the scenario schema has it.
+
+It prints the wall times, the ratios (c)/(a) and (d)/(b), the realtime
+factors and the split of (c): the plant (b), the rendering (a) - (b), each
+Python system by name (exclusive time in its callbacks,
+``callback_timing``), and the framework rest. The render time of one frame
+is measured apart. The figures are written as JSON too.
 """
 
 import argparse
-import cProfile
-import pstats
+import dataclasses as dc
+import json
 import time
+from pathlib import Path
 
-from bench_scene import time_render, time_scene
-from pydrake.systems.analysis import Simulator
+from bench_scene import time_render
+from callback_timing import CallbackTimer
 
 from push_servo.park.diagram import BuildParkDiagram
+from push_servo.scene.builder import BuildSceneDiagram
 from push_servo.scene.scenario import Scenario, load_scenario
-
-# Group -> substrings of a profile entry's file name or function name. The
-# regressor's Drake dynamics calls and OpenCV's calls are builtins, matched
-# by their names.
-GROUPS = {
-    "adaptive torque controllers": (
-        "control/",
-        "CalcInverseDynamics",
-        "CalcBiasTerm",
-        "CalcGravityGeneralizedForces",
-        "CalcJacobian",
-    ),
-    "features (OpenCV)": ("perception/",),
-    "stereo visual space": ("stereo/", "triangulatePoints"),
-    "supervisor, polar law, allocation": ("park/", "pushing/"),
-}
+from push_servo.simulate import advance_with_progress, make_simulator
 
 
-def _is_opencv(filename: str, function: str) -> bool:
-    """OpenCV's functions profile as ``<name>`` builtins, unlike numpy's
-    and pydrake's ``<built-in method ...>``."""
-    return (
-        filename == "~"
-        and function.startswith("<")
-        and not function.startswith(("<built-in", "<method"))
+def _simulate(*, diagram, scenario: Scenario, duration: float) -> float:
+    simulator = make_simulator(
+        diagram=diagram, config=scenario.simulator_config
+    )
+    return advance_with_progress(
+        simulator=simulator, duration=duration, stream=None
     )
 
 
-def run(*, duration: float, profile: cProfile.Profile | None) -> float:
-    built = BuildParkDiagram(scenario=load_scenario())
-    simulator = Simulator(built.diagram)
-    simulator.AdvanceTo(0.1)
+def time_floor(*, scenario: Scenario, duration: float) -> float:
+    """Wall seconds of the scene with Drake's holding controllers."""
+    built = BuildSceneDiagram(scenario=scenario)
+    return _simulate(
+        diagram=built.diagram, scenario=scenario, duration=duration
+    )
+
+
+def time_park(
+    *, scenario: Scenario, duration: float, timer: CallbackTimer | None
+) -> float:
+    """Wall seconds of the parking diagram (callbacks timed by ``timer``
+    from the first step on; building is not counted)."""
+    built = BuildParkDiagram(scenario=scenario)
+    if timer is not None:
+        timer.reset()
+    return _simulate(
+        diagram=built.diagram, scenario=scenario, duration=duration
+    )
+
+
+def projected(scenario: Scenario) -> Scenario | None:
+    """The scenario with projected features, or None if unsupported."""
+    if not hasattr(scenario, "perception"):
+        return None
+    return dc.replace(
+        scenario,
+        perception=dc.replace(scenario.perception, mode="projected"),
+    )
+
+
+def measure(*, duration: float) -> dict:
+    scenario = load_scenario()
+    camera = scenario.stereo_head.camera
+    figures = {"duration_s": duration, "camera": [camera.width, camera.height]}
+    wall = {}
+    with CallbackTimer() as timer:
+        wall["a_floor_cameras"] = time_floor(
+            scenario=scenario, duration=duration
+        )
+        wall["b_floor_no_cameras"] = time_floor(
+            scenario=dc.replace(scenario, cameras_enabled=False),
+            duration=duration,
+        )
+        wall["c_park_rendered"] = time_park(
+            scenario=scenario, duration=duration, timer=timer
+        )
+        systems = timer.by_system()
+        calls = timer.total_calls()
+        projected_scenario = projected(scenario)
+        if projected_scenario is not None:
+            wall["d_park_projected"] = time_park(
+                scenario=projected_scenario, duration=duration, timer=timer
+            )
+            figures["projected_systems_s"] = timer.by_system()
+    figures["wall_s"] = wall
+    figures["realtime_factor"] = {k: duration / v for k, v in wall.items()}
+    figures["ratio_c_over_a"] = wall["c_park_rendered"] / wall["a_floor_cameras"]
+    if "d_park_projected" in wall:
+        figures["ratio_d_over_b"] = (
+            wall["d_park_projected"] / wall["b_floor_no_cameras"]
+        )
+    plant = wall["b_floor_no_cameras"]
+    rendering = wall["a_floor_cameras"] - plant
+    python = sum(systems.values())
+    figures["split_c_s"] = {
+        "plant (b)": plant,
+        "rendering (a) - (b)": rendering,
+        **{f"python: {name}": s for name, s in systems.items()},
+        "framework rest": wall["c_park_rendered"] - plant - rendering - python,
+    }
+    figures["python_callback_calls"] = calls
     start = time.perf_counter()
-    if profile:
-        profile.enable()
-    simulator.AdvanceTo(0.1 + duration)
-    if profile:
-        profile.disable()
-    return time.perf_counter() - start
+    figures["render_ms_per_frame"] = 1e3 * time_render(
+        width=camera.width, height=camera.height
+    )
+    figures["render_bench_wall_s"] = time.perf_counter() - start
+    return figures
+
+
+def report(figures: dict) -> None:
+    duration = figures["duration_s"]
+    print(f"{duration:.1f} s simulated, wall time and realtime factor:")
+    for name, seconds in figures["wall_s"].items():
+        rtf = figures["realtime_factor"][name]
+        print(f"  {name:24s} {seconds:7.2f} s   {rtf:5.2f}x realtime")
+    print(f"  (c)/(a) = {figures['ratio_c_over_a']:.2f}")
+    if "ratio_d_over_b" in figures:
+        print(f"  (d)/(b) = {figures['ratio_d_over_b']:.2f}")
+    else:
+        print("  (d) skipped: the scenario has no perception.mode")
+    total = figures["wall_s"]["c_park_rendered"]
+    print(f"split of (c), {total:.2f} s:")
+    for name, seconds in figures["split_c_s"].items():
+        print(f"  {name:44s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
+    print(
+        f"  ({figures['python_callback_calls']} Python callback calls, "
+        "each timed at about 1 us of overhead)"
+    )
+    print(f"render time per frame: {figures['render_ms_per_frame']:.1f} ms")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=8.0)
+    parser.add_argument("--json", type=Path, help="write the figures here")
     args = parser.parse_args()
-    wall = run(duration=args.duration, profile=None)
-    print(
-        f"unprofiled: {args.duration:.1f} s in {wall:.1f} s wall, "
-        f"realtime factor {args.duration / wall:.2f}"
-    )
-    profile = cProfile.Profile()
-    total = run(duration=args.duration, profile=profile)
-    stats = pstats.Stats(profile).stats
-    share = dict.fromkeys(GROUPS, 0.0)
-    for (filename, _, function), (_, _, tottime, _, _) in stats.items():
-        where = f"{filename} {function}"
-        if _is_opencv(filename, function):
-            where = "perception/"
-        for group, patterns in GROUPS.items():
-            if any(p in where for p in patterns):
-                share[group] += tottime
-                break
-    python = sum(share.values())
-    print(f"profiled: {total:.1f} s wall")
-    for group, seconds in share.items():
-        print(f"  {group:36s} {seconds:6.1f} s  {100 * seconds / total:4.0f} %")
-    rest = total - python
-    print(
-        f"  {'Drake C++ (plant, rendering), rest':36s} {rest:6.1f} s  "
-        f"{100 * rest / total:4.0f} %"
-    )
-    plant = time_scene(
-        scenario=Scenario(cameras_enabled=False), duration=args.duration
-    )
-    scenario = load_scenario()
-    frames = 2 * scenario.stereo_head.camera.fps * args.duration
-    render = frames * time_render(width=640, height=480)
-    print(f"split of the unprofiled {wall:.1f} s (direct measurements):")
-    for name, seconds in (
-        ("plant (scene without cameras)", plant),
-        (f"rendering ({frames:.0f} frames)", render),
-        ("controllers, features, framework", wall - plant - render),
-    ):
-        print(f"  {name:36s} {seconds:6.1f} s  {100 * seconds / wall:4.0f} %")
+    figures = measure(duration=args.duration)
+    report(figures)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":

@@ -100,7 +100,9 @@ def measure(*, duration: float) -> dict:
             figures["projected_systems_s"] = timer.by_system()
     figures["wall_s"] = wall
     figures["realtime_factor"] = {k: duration / v for k, v in wall.items()}
-    figures["ratio_c_over_a"] = wall["c_park_rendered"] / wall["a_floor_cameras"]
+    figures["ratio_c_over_a"] = (
+        wall["c_park_rendered"] / wall["a_floor_cameras"]
+    )
     if "d_park_projected" in wall:
         figures["ratio_d_over_b"] = (
             wall["d_park_projected"] / wall["b_floor_no_cameras"]

@@ -96,6 +96,7 @@ import cv2
 import numpy as np
 
 from push_servo.images import as_rgb
+from push_servo.perception import roi
 from push_servo.perception.box_outline import (
     NUM_CORNERS,
     Rejected,
@@ -106,11 +107,19 @@ from push_servo.perception.box_outline import (
     refined_corners,
     signed_area,
 )
+from push_servo.perception.box_region import (
+    OutsideWindow,
+    TopRegion,
+    box_search_window,
+    colour_mask,
+    top_region,
+)
 
 __all__ = [
     "NUM_CORNERS",
     "BoxDetection",
     "BoxDetectionParams",
+    "box_search_window",
     "colour_mask",
     "detect_box_top",
     "patch_face_coordinates",
@@ -201,7 +210,11 @@ class BoxDetection:
     is found), ``edge_rms_px`` the RMS residual of its line fit,
     ``patch_centroid`` the patch's pixel mean and ``patch_in_face`` the
     mean face coordinates (s, t) of its pixels (see
-    :class:`BoxDetectionParams`).
+    :class:`BoxDetectionParams`). ``bounds`` (x0, y0, x1, y1), when
+    valid, is the pixel box (half open, full image) of the top region
+    and the quadrilateral: what :func:`box_search_window` grows into the
+    next frame's search window. ``searched`` is "window" when the result
+    came from the search window, "full" when from the full frame.
     """
 
     corners: np.ndarray
@@ -223,6 +236,8 @@ class BoxDetection:
     edge_rms_px: np.ndarray = dc.field(
         default_factory=lambda: np.full(NUM_CORNERS, np.nan)
     )
+    bounds: roi.Window | None = None
+    searched: str = "full"
 
     @staticmethod
     def invalid(reason: str, **diagnostics) -> BoxDetection:
@@ -234,14 +249,6 @@ class BoxDetection:
             reason=reason,
             **diagnostics,
         )
-
-
-def colour_mask(*, hsv: np.ndarray, hue: tuple[int, int], params) -> np.ndarray:
-    """The uint8 mask (0/255) of the pixels of ``hsv`` in a hue band with
-    at least ``params.min_saturation`` and ``params.min_value``."""
-    lo = np.array([hue[0], params.min_saturation, params.min_value], np.uint8)
-    hi = np.array([hue[1], 255, 255], np.uint8)
-    return cv2.inRange(hsv, lo, hi)
 
 
 def quad_centroid(*, corners: np.ndarray) -> np.ndarray:
@@ -270,69 +277,6 @@ def patch_face_coordinates(*, corners: np.ndarray, uv: np.ndarray):
     uv = np.atleast_2d(np.asarray(uv, float))
     q = np.c_[uv, np.ones(len(uv))] @ H.T
     return q[:, :2] / q[:, 2:]
-
-
-@dc.dataclass
-class _TopRegion:
-    """The top region (steps 1-3): its area, bounding box (x0, y0, x1,
-    y1), outer contour and convex hull, in image pixels."""
-
-    area: float
-    box: tuple[int, int, int, int]
-    contour: np.ndarray
-    hull: np.ndarray
-
-
-def _colour_masks(
-    *, rgb: np.ndarray, params: BoxDetectionParams
-) -> tuple[np.ndarray, np.ndarray]:
-    """Steps 1-2: (the patch's magenta mask, the cleaned top mask)."""
-    p = params
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    yellow = colour_mask(hsv=hsv, hue=p.top_hue, params=p)
-    magenta = colour_mask(hsv=hsv, hue=p.patch_hue, params=p)
-    top = cv2.bitwise_or(yellow, magenta)
-    top = cv2.morphologyEx(
-        top, cv2.MORPH_CLOSE, np.ones((p.close_px, p.close_px), np.uint8)
-    )
-    top = cv2.morphologyEx(
-        top, cv2.MORPH_OPEN, np.ones((p.open_px, p.open_px), np.uint8)
-    )
-    return magenta, top
-
-
-def _top_region(*, top: np.ndarray, params: BoxDetectionParams) -> _TopRegion:
-    """Step 3: the largest component of ``top`` and those near its size."""
-    p = params
-    height, width = top.shape[:2]
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(top, connectivity=8)
-    if n <= 1:
-        raise Rejected("no top-coloured region")
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    largest = float(areas.max())
-    if largest < p.min_top_area_px:
-        raise Rejected("top region too small", top_area_px=largest)
-    keep = 1 + np.flatnonzero(areas >= p.min_component_fraction * largest)
-    top_area = float(areas[keep - 1].sum())
-    x0 = stats[keep, cv2.CC_STAT_LEFT].min()
-    y0 = stats[keep, cv2.CC_STAT_TOP].min()
-    x1 = (stats[keep, cv2.CC_STAT_LEFT] + stats[keep, cv2.CC_STAT_WIDTH]).max()
-    y1 = (stats[keep, cv2.CC_STAT_TOP] + stats[keep, cv2.CC_STAT_HEIGHT]).max()
-    m = p.border_margin_px
-    if x0 < m or y0 < m or x1 > width - m or y1 > height - m:
-        raise Rejected(
-            "top region touches the image border", top_area_px=top_area
-        )
-    # The work from here on is on the region's bounding box.
-    region = np.isin(labels[y0:y1, x0:x1], keep).astype(np.uint8) * 255
-    contours, _ = cv2.findContours(
-        region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=(x0, y0)
-    )
-    contour = np.concatenate(contours).reshape(-1, 2)
-    hull = cv2.convexHull(contour).reshape(-1, 2)
-    return _TopRegion(
-        area=top_area, box=(x0, y0, x1, y1), contour=contour, hull=hull
-    )
 
 
 def _check_quad(
@@ -369,26 +313,47 @@ def _check_quad(
         raise Rejected("a corner is outside the image", **diagnostics)
 
 
-def _ordered_at_patch(
-    *,
-    corners: np.ndarray,
-    magenta: np.ndarray,
-    diagnostics: dict,
-    params: BoxDetectionParams,
-) -> np.ndarray:
-    """Step 7: the corners from the one at the patch, checked in face
-    coordinates (adds the patch's diagnostics, rolls the sides')."""
-    p = params
-    height, width = magenta.shape[:2]
-    # The patch: magenta pixels inside the quadrilateral.
+def _quad_window(
+    *, corners: np.ndarray, image_size: tuple[int, int]
+) -> roi.Window:
+    """The pixels around the quadrilateral, clipped to the image."""
+    width, height = image_size
     px0, py0 = np.maximum(np.floor(corners.min(axis=0)), 0).astype(int)
     px1, py1 = np.minimum(
         np.ceil(corners.max(axis=0)) + 1, [width, height]
     ).astype(int)
+    return (int(px0), int(py0), int(px1), int(py1))
+
+
+def _ordered_at_patch(
+    *,
+    corners: np.ndarray,
+    region: TopRegion,
+    image_size: tuple[int, int],
+    diagnostics: dict,
+    params: BoxDetectionParams,
+) -> np.ndarray:
+    """Step 7: the corners from the one at the patch, checked in face
+    coordinates (adds the patch's diagnostics, rolls the sides').
+
+    Raises:
+        OutsideWindow: the quadrilateral leaves the searched window (whose
+            magenta mask then lacks part of it).
+    """
+    p = params
+    # The patch: magenta pixels inside the quadrilateral.
+    quad = _quad_window(corners=corners, image_size=image_size)
+    if not roi.contains(outer=region.window, inner=quad):
+        raise OutsideWindow
+    px0, py0, px1, py1 = quad
     offset = np.array([px0, py0])
     inside = np.zeros((py1 - py0, px1 - px0), np.uint8)
     cv2.fillConvexPoly(inside, np.round(corners - offset).astype(np.int32), 255)
-    patch = cv2.bitwise_and(magenta[py0:py1, px0:px1], inside)
+    back = (-region.window[0], -region.window[1])
+    magenta = roi.crop(
+        image=region.magenta, window=roi.shift(window=quad, by=back)
+    )
+    patch = cv2.bitwise_and(magenta, inside)
     moments = cv2.moments(patch, binaryImage=True)
     patch_area = float(moments["m00"])
     diagnostics["patch_area_px"] = patch_area
@@ -426,21 +391,18 @@ def _ordered_at_patch(
     return corners
 
 
-def detect_box_top(
-    *, rgb: np.ndarray, params: BoxDetectionParams | None = None
+def _detect(
+    *, rgb: np.ndarray, window: roi.Window | None, params: BoxDetectionParams
 ) -> BoxDetection:
-    """Detects the box's top face in an RGB image (H, W, 3) uint8.
+    """:func:`detect_box_top` on the full frame or in ``window``.
 
-    See the module docstring for the method. Returns a
-    :class:`BoxDetection`; its ``corners`` are in the object-fixed order
-    (corner 0 at the magenta patch, then counter-clockwise seen from
-    above) and its ``centroid`` is the intersection of the diagonals.
+    Raises:
+        OutsideWindow: the window may have cut the top.
     """
-    p = BoxDetectionParams() if params is None else params
-    rgb = as_rgb(rgb)
+    p = params
+    image_size = (rgb.shape[1], rgb.shape[0])
     try:
-        magenta, top = _colour_masks(rgb=rgb, params=p)
-        region = _top_region(top=top, params=p)
+        region = top_region(rgb=rgb, window=window, params=p)
         corners = initial_quad(
             hull=region.hull, contour=region.contour.astype(float), params=p
         )
@@ -461,17 +423,64 @@ def detect_box_top(
         _check_quad(
             corners=corners,
             diagnostics=diagnostics,
-            image_size=(rgb.shape[1], rgb.shape[0]),
+            image_size=image_size,
             params=p,
         )
         corners = _ordered_at_patch(
-            corners=corners, magenta=magenta, diagnostics=diagnostics, params=p
+            corners=corners,
+            region=region,
+            image_size=image_size,
+            diagnostics=diagnostics,
+            params=p,
         )
     except Rejected as rejected:
         return BoxDetection.invalid(rejected.reason, **rejected.diagnostics)
+    quad = _quad_window(corners=corners, image_size=image_size)
+    bounds = (
+        min(region.box[0], quad[0]),
+        min(region.box[1], quad[1]),
+        max(region.box[2], quad[2]),
+        max(region.box[3], quad[3]),
+    )
     return BoxDetection(
         corners=corners,
         centroid=quad_centroid(corners=corners),
         valid=True,
+        bounds=bounds,
+        searched="full" if window is None else "window",
         **diagnostics,
     )
+
+
+def detect_box_top(
+    *,
+    rgb: np.ndarray,
+    params: BoxDetectionParams | None = None,
+    roi: roi.Window | None = None,
+) -> BoxDetection:
+    """Detects the box's top face in an RGB image (H, W, 3) uint8.
+
+    See the module docstring for the method. Returns a
+    :class:`BoxDetection`; its ``corners`` are in the object-fixed order
+    (corner 0 at the magenta patch, then counter-clockwise seen from
+    above) and its ``centroid`` is the intersection of the diagonals.
+
+    ``roi``, a search window (x0, y0, x1, y1) of the full image (see
+    :func:`box_search_window`), restricts the segmentation to that part
+    of the image. Its result is taken only when it is valid and no
+    top-coloured component, nor the quadrilateral, comes near the
+    window's inner edges; it is then the full frame's result (see
+    :mod:`push_servo.perception.box_region` for the one exception, a
+    second top-coloured blob outside the window). Otherwise the full
+    frame is searched. Pixel coordinates are always the full image's.
+    """
+    p = BoxDetectionParams() if params is None else params
+    rgb = as_rgb(rgb)
+    if roi is not None:
+        try:
+            detection = _detect(rgb=rgb, window=tuple(roi), params=p)
+        except OutsideWindow:
+            detection = None
+        if detection is not None and detection.valid:
+            return detection
+    return _detect(rgb=rgb, window=None, params=p)

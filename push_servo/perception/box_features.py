@@ -16,8 +16,10 @@ from pydrake.systems.sensors import ImageRgba8U
 from push_servo.perception.box_detection import (
     NUM_CORNERS,
     BoxDetectionParams,
+    box_search_window,
     detect_box_top,
 )
+from push_servo.perception.roi import DEFAULT_MOTION_PX, EMPTY_BOUNDS
 from push_servo.perception.sampling import DEFAULT_PERIOD, image_rgb
 
 
@@ -55,6 +57,17 @@ class BoxFeatures(LeafSystem):
     ``corners`` and ``centroid`` keep the last valid detection (zeros
     before the first one). They are always finite.
 
+    Search window: the state also keeps the pixel bounds of the last
+    valid detection (``BoxDetection.bounds``; empty after an invalid
+    frame), and the next frame is searched in a window around them,
+    grown by ``max_motion_px`` (the largest image motion between frames
+    allowed for) and the detector's own reach
+    (:func:`box_detection.box_search_window`). The detector falls back
+    to the full frame when the window's result is invalid or may have
+    been cut by the window, so the outputs are the full frame's (see
+    :func:`box_detection.detect_box_top` for the one exception).
+    ``max_motion_px`` None searches every frame whole.
+
     The method is in :mod:`push_servo.perception.box_detection`; it needs
     no camera model (the controller is uncalibrated).
     """
@@ -65,13 +78,16 @@ class BoxFeatures(LeafSystem):
         period: float = DEFAULT_PERIOD,
         offset: float = 0.0,
         params: BoxDetectionParams | None = None,
+        max_motion_px: int | None = DEFAULT_MOTION_PX,
     ):
         super().__init__()
         self._params = BoxDetectionParams() if params is None else params
+        self._max_motion_px = max_motion_px
         self.DeclareAbstractInputPort("image", Value(ImageRgba8U()))
         self._corners = self.DeclareDiscreteState(2 * NUM_CORNERS)
         self._centroid = self.DeclareDiscreteState(2)
         self._valid = self.DeclareDiscreteState(1)
+        self._bounds = self.DeclareDiscreteState(EMPTY_BOUNDS)
         self.DeclareStateOutputPort("corners", self._corners)
         self.DeclareStateOutputPort("centroid", self._centroid)
         self.DeclareStateOutputPort("valid", self._valid)
@@ -83,14 +99,40 @@ class BoxFeatures(LeafSystem):
     def params(self) -> BoxDetectionParams:
         return self._params
 
+    @property
+    def max_motion_px(self) -> int | None:
+        return self._max_motion_px
+
+    def bounds_state_index(self) -> int:
+        """The discrete state group of the search bounds (x0, y0, x1, y1)."""
+        return self._bounds
+
+    def _window(self, *, context, rgb):
+        """The search window of this frame, or None (the full frame)."""
+        if self._max_motion_px is None:
+            return None
+        return box_search_window(
+            bounds=context.get_discrete_state(self._bounds).get_value(),
+            motion_px=self._max_motion_px,
+            image_size=(rgb.shape[1], rgb.shape[0]),
+            params=self._params,
+        )
+
     def _update(self, context, discrete_state) -> EventStatus:
         rgb = image_rgb(port=self.get_input_port(), context=context)
         if rgb is None:
             detection = None
         else:
-            detection = detect_box_top(rgb=rgb, params=self._params)
+            detection = detect_box_top(
+                rgb=rgb,
+                params=self._params,
+                roi=self._window(context=context, rgb=rgb),
+            )
         if detection is None or not detection.valid:
             discrete_state.get_mutable_vector(self._valid).SetAtIndex(0, 0.0)
+            discrete_state.get_mutable_vector(self._bounds).SetFromVector(
+                EMPTY_BOUNDS
+            )
             return EventStatus.Succeeded()
         discrete_state.get_mutable_vector(self._corners).SetFromVector(
             detection.corners.ravel()
@@ -99,6 +141,9 @@ class BoxFeatures(LeafSystem):
             detection.centroid
         )
         discrete_state.get_mutable_vector(self._valid).SetAtIndex(0, 1.0)
+        discrete_state.get_mutable_vector(self._bounds).SetFromVector(
+            np.asarray(detection.bounds, float)
+        )
         return EventStatus.Succeeded()
 
 

@@ -51,6 +51,7 @@ import cv2
 import numpy as np
 
 from push_servo.images import as_rgb
+from push_servo.perception import roi
 
 
 @dc.dataclass(frozen=True)
@@ -113,7 +114,11 @@ class MarkerDetection:
     """One marker: ``centre`` (2,) pixels (integer values are pixel
     centres), ``radius`` px, ``valid``; diagnostics: ``area_px`` of the
     blob, ``num_edge_points`` used by the circle fit, ``rms_px`` its RMS
-    residual, ``reason`` ("" when valid)."""
+    residual, ``reason`` ("" when valid), ``bounds`` (x0, y0, x1, y1; half
+    open, full image) the blob's pixel box when valid (what
+    :func:`marker_search_window` grows into the next frame's search
+    window) and ``searched`` ("window" or "full", see
+    :func:`detect_markers`)."""
 
     centre: np.ndarray
     radius: float
@@ -122,6 +127,8 @@ class MarkerDetection:
     num_edge_points: int = 0
     rms_px: float = np.nan
     reason: str = ""
+    bounds: roi.Window | None = None
+    searched: str = "full"
 
     @staticmethod
     def invalid(reason: str, area_px: float = 0.0) -> MarkerDetection:
@@ -263,34 +270,93 @@ def _angular_coverage_deg(angles: np.ndarray) -> float:
     return float(np.rad2deg(2 * np.pi - gaps.max()))
 
 
+class OutsideWindow(Exception):
+    """The search window may have cut the blob: search the full frame."""
+
+
+def morphology_radius(*, params: MarkerDetectionParams) -> int:
+    """How far (px) the opening of the mask reaches."""
+    return roi.morphology_radius(params.open_px, params.open_px)
+
+
+def marker_search_window(
+    *,
+    bounds: np.ndarray,
+    motion_px: int,
+    image_size: tuple[int, int],
+    params: MarkerDetectionParams | None = None,
+) -> roi.Window | None:
+    """The window in which to search the next frame for a marker found in
+    ``bounds`` (``MarkerDetection.bounds``): grown by the largest image
+    motion between frames, ``motion_px``, and by the opening's reach
+    plus one pixel (the band :func:`detect_marker` needs clear inside the
+    window's edges), clipped to the image ``(width, height)``. The rays
+    and the border rule read the full image and need no margin. None for
+    empty bounds."""
+    p = MarkerDetectionParams() if params is None else params
+    margin = int(motion_px) + morphology_radius(params=p) + 1
+    return roi.grow(bounds=bounds, margin=margin, image_size=image_size)
+
+
 def detect_marker(
     *,
     rgb: np.ndarray,
     hsv: np.ndarray,
     colour: MarkerColour,
     params: MarkerDetectionParams,
+    window: roi.Window | None = None,
 ) -> MarkerDetection:
-    """Detects one marker (see the module docstring)."""
+    """Detects one marker (see the module docstring) in the full image
+    ``rgb``; ``hsv`` is the HSV image of ``window`` (of the full image
+    when None).
+
+    Raises:
+        OutsideWindow: (in a window) a blob of the colour comes within the
+            opening's reach of an inner edge of the window.
+    """
     p = params
+    height, width = rgb.shape[:2]
+    image_size = (width, height)
+    if window is None:
+        window = roi.full_window(image_size=image_size)
     lo = np.array([colour.hue[0], colour.min_saturation, colour.min_value])
     hi = np.array([colour.hue[1], 255, 255])
     mask = cv2.inRange(hsv, lo.astype(np.uint8), hi.astype(np.uint8))
+    # The opening and the contours on the part around the marker-coloured
+    # pixels (the same result, see roi.nonzero_window), in window pixels.
+    radius = morphology_radius(params=p)
+    part = roi.nonzero_window(mask=mask, pad=2 * radius)
+    if part is None:
+        return MarkerDetection.invalid("no blob of the marker colour")
+    mask = roi.crop(image=mask, window=part)
     if p.open_px > 1:
         mask = cv2.morphologyEx(
             mask, cv2.MORPH_OPEN, np.ones((p.open_px, p.open_px), np.uint8)
         )
     contours, _ = cv2.findContours(
-        mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
+        mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=part[:2]
     )
     if not contours:
         return MarkerDetection.invalid("no blob of the marker colour")
-    # The largest blob (by the area its outer contour encloses).
+    if not roi.is_full(window=window, image_size=image_size):
+        rects = np.array([cv2.boundingRect(c) for c in contours])
+        rects[:, 2:] += rects[:, :2]
+        if not roi.clear_of_edges(
+            boxes=rects, window=window, image_size=image_size, band=radius + 1
+        ):
+            raise OutsideWindow
+    # The largest blob (by the area its outer contour encloses). A bigger
+    # blob of the colour outside a search window would be chosen on the
+    # full frame (the scene has none).
     contour = max(contours, key=cv2.contourArea)
     x, y, w, h = cv2.boundingRect(contour)
-    area = float(np.count_nonzero(mask[y : y + h, x : x + w]))
+    bx, by = x - part[0], y - part[1]
+    area = float(np.count_nonzero(mask[by : by + h, bx : bx + w]))
+    # From here on: full-image pixels.
+    x, y = x + window[0], y + window[1]
+    contour = contour + np.array(window[:2], contour.dtype)
     if area < p.min_area_px:
         return MarkerDetection.invalid("marker blob too small", area)
-    height, width = mask.shape
     m = p.border_margin_px
     if x < m or y < m or x + w > width - m or y + h > height - m:
         return MarkerDetection.invalid("marker touches the image border", area)
@@ -356,6 +422,10 @@ def detect_marker(
         area_px=area,
         num_edge_points=len(used),
         rms_px=rms,
+        bounds=(int(x), int(y), int(x + w), int(y + h)),
+        searched="full"
+        if roi.is_full(window=window, image_size=image_size)
+        else "window",
     )
 
 
@@ -364,18 +434,47 @@ def detect_markers(
     rgb: np.ndarray,
     colours: dict[str, MarkerColour] | None = None,
     params: MarkerDetectionParams | None = None,
+    rois: dict[str, roi.Window | None] | None = None,
 ) -> dict[str, MarkerDetection]:
     """Detects each named marker colour in an RGB image (H, W, 3) uint8.
 
     ``colours`` maps a name (e.g. the arm's name) to its
     :class:`MarkerColour` (``DEFAULT_MARKER_COLOURS`` if None). Returns a
     :class:`MarkerDetection` per name; see the module docstring.
+
+    ``rois`` maps a name to a search window (x0, y0, x1, y1) of the full
+    image (see :func:`marker_search_window`) or None. A marker with a
+    window is segmented in it alone; that result is taken when it is
+    valid and no blob of the colour comes near the window's inner edges,
+    and it is then the full frame's result (unless a larger blob of the
+    colour lies outside the window). Otherwise the full frame is
+    searched. Pixel coordinates are always the full image's.
     """
     colours = DEFAULT_MARKER_COLOURS if colours is None else colours
     p = MarkerDetectionParams() if params is None else params
+    rois = {} if rois is None else rois
     rgb = as_rgb(rgb)
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    return {
-        name: detect_marker(rgb=rgb, hsv=hsv, colour=colour, params=p)
-        for name, colour in colours.items()
-    }
+    full_hsv = None
+    detections = {}
+    for name, colour in colours.items():
+        window = rois.get(name)
+        if window is not None:
+            window = tuple(int(v) for v in window)
+            hsv = cv2.cvtColor(
+                roi.crop(image=rgb, window=window), cv2.COLOR_RGB2HSV
+            )
+            try:
+                detection = detect_marker(
+                    rgb=rgb, hsv=hsv, colour=colour, params=p, window=window
+                )
+            except OutsideWindow:
+                detection = None
+            if detection is not None and detection.valid:
+                detections[name] = detection
+                continue
+        if full_hsv is None:
+            full_hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        detections[name] = detect_marker(
+            rgb=rgb, hsv=full_hsv, colour=colour, params=p
+        )
+    return detections

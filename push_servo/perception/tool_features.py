@@ -9,16 +9,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import EventStatus, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
+from push_servo.perception.roi import DEFAULT_MOTION_PX, EMPTY_BOUNDS
 from push_servo.perception.sampling import DEFAULT_PERIOD, image_rgb
 from push_servo.perception.tool_detection import (
     DEFAULT_MARKER_COLOURS,
     MarkerColour,
     MarkerDetectionParams,
     detect_markers,
+    marker_search_window,
 )
 
 DEFAULT_ARM_NAMES = ("iiwa_left", "iiwa_right")
@@ -49,6 +52,15 @@ class ToolFeatures(LeafSystem):
     ``colours`` maps each name to a :class:`MarkerColour`; by default the
     left arm's green and the right arm's blue (``models/tools``). The
     timing (``period``, ``offset``) is that of ``BoxFeatures``.
+
+    Search windows: the state keeps, per marker, the pixel bounds of its
+    last valid detection (``MarkerDetection.bounds``; empty after an
+    invalid frame), and the next frame is searched for that marker in a
+    window around them, grown by ``max_motion_px`` and the detector's
+    own reach (:func:`tool_detection.marker_search_window`), with the
+    full frame as the fallback, as in ``BoxFeatures``: the outputs are
+    the full frame's (see :func:`tool_detection.detect_markers`).
+    ``max_motion_px`` None searches every frame whole.
     """
 
     def __init__(
@@ -59,6 +71,7 @@ class ToolFeatures(LeafSystem):
         period: float = DEFAULT_PERIOD,
         offset: float = 0.0,
         params: MarkerDetectionParams | None = None,
+        max_motion_px: int | None = DEFAULT_MOTION_PX,
     ):
         super().__init__()
         colours = DEFAULT_MARKER_COLOURS if colours is None else colours
@@ -68,12 +81,15 @@ class ToolFeatures(LeafSystem):
         self._names = tuple(names)
         self._colours = {name: colours[name] for name in self._names}
         self._params = MarkerDetectionParams() if params is None else params
+        self._max_motion_px = max_motion_px
         self.DeclareAbstractInputPort("image", Value(ImageRgba8U()))
         self._marker = {}
         self._valid = {}
+        self._bounds = {}
         for name in self._names:
             self._marker[name] = self.DeclareDiscreteState(2)
             self._valid[name] = self.DeclareDiscreteState(1)
+            self._bounds[name] = self.DeclareDiscreteState(EMPTY_BOUNDS)
             self.DeclareStateOutputPort(f"{name}_marker", self._marker[name])
             self.DeclareStateOutputPort(
                 f"{name}_marker_valid", self._valid[name]
@@ -90,13 +106,39 @@ class ToolFeatures(LeafSystem):
     def colours(self) -> dict[str, MarkerColour]:
         return dict(self._colours)
 
+    @property
+    def max_motion_px(self) -> int | None:
+        return self._max_motion_px
+
+    def bounds_state_index(self, name: str) -> int:
+        """The discrete state group of a marker's search bounds."""
+        return self._bounds[name]
+
+    def _windows(self, *, context, rgb) -> dict:
+        """Each marker's search window of this frame (None: full frame)."""
+        if self._max_motion_px is None:
+            return {}
+        image_size = (rgb.shape[1], rgb.shape[0])
+        return {
+            name: marker_search_window(
+                bounds=context.get_discrete_state(bounds).get_value(),
+                motion_px=self._max_motion_px,
+                image_size=image_size,
+                params=self._params,
+            )
+            for name, bounds in self._bounds.items()
+        }
+
     def _update(self, context, discrete_state) -> EventStatus:
         rgb = image_rgb(port=self.get_input_port(), context=context)
         detections = (
             {}
             if rgb is None
             else detect_markers(
-                rgb=rgb, colours=self._colours, params=self._params
+                rgb=rgb,
+                colours=self._colours,
+                params=self._params,
+                rois=self._windows(context=context, rgb=rgb),
             )
         )
         for name in self._names:
@@ -105,8 +147,12 @@ class ToolFeatures(LeafSystem):
             discrete_state.get_mutable_vector(self._valid[name]).SetAtIndex(
                 0, 1.0 if valid else 0.0
             )
+            bounds = discrete_state.get_mutable_vector(self._bounds[name])
             if valid:
                 discrete_state.get_mutable_vector(
                     self._marker[name]
                 ).SetFromVector(detection.centre)
+                bounds.SetFromVector(np.asarray(detection.bounds, float))
+            else:
+                bounds.SetFromVector(EMPTY_BOUNDS)
         return EventStatus.Succeeded()

@@ -89,17 +89,27 @@ def _side_support(
     return support
 
 
-def _quad_from_sides(poly: np.ndarray, sides) -> np.ndarray | None:
-    """Corners from the lines of four sides of ``poly`` (cyclic order)."""
-    nxt = np.roll(poly, -1, axis=0)
+def _quad_from_sides(
+    poly: np.ndarray, sides, meets: dict | None = None
+) -> np.ndarray | None:
+    """Corners from the lines of four sides of ``poly`` (cyclic order).
+    ``meets`` caches the intersection of each pair of sides (the
+    combinations of :func:`_select_quad` share most of them)."""
+    meets = {} if meets is None else meets
     corners = []
     for i in range(NUM_CORNERS):
-        a, b = sides[i - 1], sides[i]
-        corners.append(
-            intersect_lines(
-                p1=poly[a], d1=nxt[a] - poly[a], p2=poly[b], d2=nxt[b] - poly[b]
+        a, b = int(sides[i - 1]), int(sides[i])
+        corner = meets.get((a, b))
+        if corner is None:
+            na, nb = (a + 1) % len(poly), (b + 1) % len(poly)
+            corner = intersect_lines(
+                p1=poly[a],
+                d1=poly[na] - poly[a],
+                p2=poly[b],
+                d2=poly[nb] - poly[b],
             )
-        )
+            meets[a, b] = corner
+        corners.append(corner)
     corners = np.array(corners)
     if not np.all(np.isfinite(corners)) or not is_convex(corners=corners):
         return None
@@ -144,8 +154,9 @@ def _select_quad(
     support = _side_support(poly=poly, contour=contour, tol=p.side_tol_px)
     candidates = np.argsort(support)[::-1][: p.max_candidate_sides]
     best = None
+    meets = {}
     for sides in itertools.combinations(sorted(candidates), NUM_CORNERS):
-        corners = _quad_from_sides(poly, sides)
+        corners = _quad_from_sides(poly, sides, meets)
         if corners is None or not _contains(corners, hull, contain_tol):
             continue
         parallel = _max_opposite_angle_deg(corners) <= p.max_opposite_angle_deg

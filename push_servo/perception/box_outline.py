@@ -215,16 +215,15 @@ def initial_quad(
     return fallback
 
 
-def _classify(*, colours: np.ndarray, hue, params) -> np.ndarray:
-    """Whether each RGB colour (N, 3) is in a hue band (the mask test)."""
+def _classify(*, colours: np.ndarray, hues, params) -> list[np.ndarray]:
+    """Whether each RGB colour (N, 3) is in each hue band of ``hues`` (the
+    mask test), one (N,) bool array per band."""
     rgb = np.clip(colours, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).reshape(-1, 3)
-    return (
-        (hsv[:, 0] >= hue[0])
-        & (hsv[:, 0] <= hue[1])
-        & (hsv[:, 1] >= params.min_saturation)
-        & (hsv[:, 2] >= params.min_value)
+    strong = (hsv[:, 1] >= params.min_saturation) & (
+        hsv[:, 2] >= params.min_value
     )
+    return [(hsv[:, 0] >= h[0]) & (hsv[:, 0] <= h[1]) & strong for h in hues]
 
 
 def edge_offsets(
@@ -275,9 +274,10 @@ def edge_offsets(
     integral = step * (a.sum(axis=1) - 0.5 * (a[:, 0] + a[:, -1]))
     s0 = integral - half
     ok &= np.abs(s0) < half - 1.0
-    ok &= _classify(colours=c_in, hue=inside_hue, params=params)
-    for hue in outside_hues:
-        ok &= ~_classify(colours=c_out, hue=hue, params=params)
+    (inside,) = _classify(colours=c_in, hues=(inside_hue,), params=params)
+    ok &= inside
+    for outside in _classify(colours=c_out, hues=outside_hues, params=params):
+        ok &= ~outside
     return s0, ok
 
 

@@ -33,6 +33,17 @@ class Rejected(Exception):
         self.diagnostics = diagnostics
 
 
+def _next(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, -1, axis=0)`` (the same values, without its overhead):
+    the next vertex of each vertex."""
+    return np.concatenate((a[1:], a[:1]))
+
+
+def _prev(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, 1, axis=0)``: the previous vertex of each vertex."""
+    return np.concatenate((a[-1:], a[:-1]))
+
+
 def intersect_lines(*, p1, d1, p2, d2) -> np.ndarray:
     """The intersection of the lines p1 + t d1 and p2 + s d2 (NaN if
     parallel)."""
@@ -50,19 +61,19 @@ def signed_area(*, polygon: np.ndarray) -> float:
     points down).
     """
     u, v = polygon[:, 0], polygon[:, 1]
-    return 0.5 * float(np.sum(u * np.roll(v, -1) - np.roll(u, -1) * v))
+    return 0.5 * float(np.sum(u * _next(v) - _next(u) * v))
 
 
 def is_convex(*, corners: np.ndarray) -> bool:
-    e = np.roll(corners, -1, axis=0) - corners
-    f = np.roll(e, -1, axis=0)
+    e = _next(corners) - corners
+    f = _next(e)
     cross = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
     return bool(np.all(cross > 0) or np.all(cross < 0))
 
 
 def corner_angles_deg(*, corners: np.ndarray) -> np.ndarray:
-    prev = np.roll(corners, 1, axis=0) - corners
-    nxt = np.roll(corners, -1, axis=0) - corners
+    prev = _prev(corners) - corners
+    nxt = _next(corners) - corners
     cos = np.einsum("ij,ij->i", prev, nxt) / (
         np.linalg.norm(prev, axis=1) * np.linalg.norm(nxt, axis=1)
     )
@@ -131,7 +142,7 @@ def _contains(corners: np.ndarray, points: np.ndarray, tol: float) -> bool:
 
 
 def _max_opposite_angle_deg(corners: np.ndarray) -> float:
-    e = np.roll(corners, -1, axis=0) - corners
+    e = _next(corners) - corners
     e = e / np.linalg.norm(e, axis=1)[:, None]
     angles = [
         np.rad2deg(np.arccos(np.clip(abs(e[i] @ e[i + 2]), 0, 1)))

@@ -47,8 +47,10 @@ def _prev(a: np.ndarray) -> np.ndarray:
 def intersect_lines(*, p1, d1, p2, d2) -> np.ndarray:
     """The intersection of the lines p1 + t d1 and p2 + s d2 (NaN if
     parallel)."""
-    A = np.column_stack([d1, -d2])
-    if abs(np.linalg.det(A)) < 1e-12:
+    A = np.array([[d1[0], -d2[0]], [d1[1], -d2[1]]], float)
+    # The determinant only tells parallel lines; its 2x2 formula differs
+    # from LAPACK's LU product by round-off, far from the threshold.
+    if abs(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) < 1e-12:
         return np.full(2, np.nan)
     t, _ = np.linalg.solve(A, np.asarray(p2, float) - np.asarray(p1, float))
     return np.asarray(p1, float) + t * np.asarray(d1, float)

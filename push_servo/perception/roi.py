@@ -46,10 +46,11 @@ a wrong result."""
 
 
 def morphology_radius(*kernel_px: int) -> int:
-    """R of a chain of morphological operations with square kernels of
-    these sizes (an opening or a closing is two operations; kernels of
-    size 1 or less are skipped): how far a pixel's result reaches."""
-    return sum(2 * (k // 2) for k in kernel_px if k > 1)
+    """R of a chain of morphological operations (erosions, dilations) with
+    square kernels of these sizes, one per operation (an opening or a
+    closing is two; kernels of size 1 or less are skipped): how far a
+    pixel's result reaches."""
+    return sum(k // 2 for k in kernel_px if k > 1)
 
 
 def full_window(*, image_size: tuple[int, int]) -> Window:

@@ -70,6 +70,15 @@ border, an edge has too little support, the quadrilateral is implausible
 area, a corner outside the image), or the patch is not seen, not clearly
 at one corner or not where it belongs on the face.
 
+Search window (``roi``): steps 1-3 can run on a window of the image
+around the last detection (:func:`box_search_window`,
+:mod:`push_servo.perception.roi`); the later steps read the full image in
+full-image coordinates. The window's result is taken only when it is
+valid and the components and the quadrilateral keep clear of the
+window's inner edges; it then equals the full frame's (tested in
+``tests/perception/test_perception_roi.py``), unless another
+top-coloured blob lies outside the window (:mod:`box_region`).
+
 Accuracy, measured in ``tests/perception`` on 640 x 480 renders of the
 scene (box poses across the work area, yaws all round, two head poses,
 both cameras): median corner error 0.07-0.11 px, worst 0.63 px;

@@ -37,6 +37,13 @@ colour is large enough, the blob touches the image border, the outline has
 too few points or spans too small an angle, the fitted circle does not
 match the blob, or the blob fills too little of the circle (mostly hidden).
 
+Search windows (``rois``): steps 1 and 2 can run on a window around a
+marker's last detection (:func:`marker_search_window`); the rays read the
+full image. A window's result is taken only when it is valid and every
+blob of the colour keeps clear of the window's inner edges; it then
+equals the full frame's, unless a larger blob of the colour lies outside
+the window.
+
 Accuracy (``tests/perception``, 640 x 480, two camera poses, tools posed in
 view, including touching the box): centre error 0.15 px median, 0.68 px
 in the worst case (a tool touching the box's far side, its marker cut by

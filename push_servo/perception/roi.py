@@ -37,12 +37,11 @@ EMPTY_BOUNDS = np.zeros(4)
 
 DEFAULT_MOTION_PX = 20
 """The feature systems' allowance (px) for an object's image motion
-between two frames at 25 Hz. The fastest planned tool motions (0.5 s
-minimum-jerk segments of about 0.1 m, peak 0.4 m/s) move a marker about
-7 px per frame at 1.3 m with a 560 px focal length, 8 px with the
-campaign's longest focal length; a pushed box moves under 2 px (the push
-is limited to 40 px/s). A faster motion costs one full-frame search, not
-a wrong result."""
+between two frames at 25 Hz. In the default parking episode the bounds
+of a detection moved at most 2 px per frame for the box and 5 px for a
+marker (the tools' 0.5 s segments are the fastest motions), and every
+frame after the first was found in its window. A faster motion costs one
+full-frame search, not a wrong result."""
 
 
 def morphology_radius(*kernel_px: int) -> int:

@@ -33,11 +33,24 @@ class Rejected(Exception):
         self.diagnostics = diagnostics
 
 
+def _next(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, -1, axis=0)`` (the same values, without its overhead):
+    the next vertex of each vertex."""
+    return np.concatenate((a[1:], a[:1]))
+
+
+def _prev(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, 1, axis=0)``: the previous vertex of each vertex."""
+    return np.concatenate((a[-1:], a[:-1]))
+
+
 def intersect_lines(*, p1, d1, p2, d2) -> np.ndarray:
     """The intersection of the lines p1 + t d1 and p2 + s d2 (NaN if
     parallel)."""
-    A = np.column_stack([d1, -d2])
-    if abs(np.linalg.det(A)) < 1e-12:
+    A = np.array([[d1[0], -d2[0]], [d1[1], -d2[1]]], float)
+    # The determinant only tells parallel lines; its 2x2 formula differs
+    # from LAPACK's LU product by round-off, far from the threshold.
+    if abs(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) < 1e-12:
         return np.full(2, np.nan)
     t, _ = np.linalg.solve(A, np.asarray(p2, float) - np.asarray(p1, float))
     return np.asarray(p1, float) + t * np.asarray(d1, float)
@@ -50,19 +63,19 @@ def signed_area(*, polygon: np.ndarray) -> float:
     points down).
     """
     u, v = polygon[:, 0], polygon[:, 1]
-    return 0.5 * float(np.sum(u * np.roll(v, -1) - np.roll(u, -1) * v))
+    return 0.5 * float(np.sum(u * _next(v) - _next(u) * v))
 
 
 def is_convex(*, corners: np.ndarray) -> bool:
-    e = np.roll(corners, -1, axis=0) - corners
-    f = np.roll(e, -1, axis=0)
+    e = _next(corners) - corners
+    f = _next(e)
     cross = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
     return bool(np.all(cross > 0) or np.all(cross < 0))
 
 
 def corner_angles_deg(*, corners: np.ndarray) -> np.ndarray:
-    prev = np.roll(corners, 1, axis=0) - corners
-    nxt = np.roll(corners, -1, axis=0) - corners
+    prev = _prev(corners) - corners
+    nxt = _next(corners) - corners
     cos = np.einsum("ij,ij->i", prev, nxt) / (
         np.linalg.norm(prev, axis=1) * np.linalg.norm(nxt, axis=1)
     )
@@ -89,17 +102,27 @@ def _side_support(
     return support
 
 
-def _quad_from_sides(poly: np.ndarray, sides) -> np.ndarray | None:
-    """Corners from the lines of four sides of ``poly`` (cyclic order)."""
-    nxt = np.roll(poly, -1, axis=0)
+def _quad_from_sides(
+    poly: np.ndarray, sides, meets: dict | None = None
+) -> np.ndarray | None:
+    """Corners from the lines of four sides of ``poly`` (cyclic order).
+    ``meets`` caches the intersection of each pair of sides (the
+    combinations of :func:`_select_quad` share most of them)."""
+    meets = {} if meets is None else meets
     corners = []
     for i in range(NUM_CORNERS):
-        a, b = sides[i - 1], sides[i]
-        corners.append(
-            intersect_lines(
-                p1=poly[a], d1=nxt[a] - poly[a], p2=poly[b], d2=nxt[b] - poly[b]
+        a, b = int(sides[i - 1]), int(sides[i])
+        corner = meets.get((a, b))
+        if corner is None:
+            na, nb = (a + 1) % len(poly), (b + 1) % len(poly)
+            corner = intersect_lines(
+                p1=poly[a],
+                d1=poly[na] - poly[a],
+                p2=poly[b],
+                d2=poly[nb] - poly[b],
             )
-        )
+            meets[a, b] = corner
+        corners.append(corner)
     corners = np.array(corners)
     if not np.all(np.isfinite(corners)) or not is_convex(corners=corners):
         return None
@@ -121,7 +144,7 @@ def _contains(corners: np.ndarray, points: np.ndarray, tol: float) -> bool:
 
 
 def _max_opposite_angle_deg(corners: np.ndarray) -> float:
-    e = np.roll(corners, -1, axis=0) - corners
+    e = _next(corners) - corners
     e = e / np.linalg.norm(e, axis=1)[:, None]
     angles = [
         np.rad2deg(np.arccos(np.clip(abs(e[i] @ e[i + 2]), 0, 1)))
@@ -144,8 +167,9 @@ def _select_quad(
     support = _side_support(poly=poly, contour=contour, tol=p.side_tol_px)
     candidates = np.argsort(support)[::-1][: p.max_candidate_sides]
     best = None
+    meets = {}
     for sides in itertools.combinations(sorted(candidates), NUM_CORNERS):
-        corners = _quad_from_sides(poly, sides)
+        corners = _quad_from_sides(poly, sides, meets)
         if corners is None or not _contains(corners, hull, contain_tol):
             continue
         parallel = _max_opposite_angle_deg(corners) <= p.max_opposite_angle_deg
@@ -204,16 +228,15 @@ def initial_quad(
     return fallback
 
 
-def _classify(*, colours: np.ndarray, hue, params) -> np.ndarray:
-    """Whether each RGB colour (N, 3) is in a hue band (the mask test)."""
+def _classify(*, colours: np.ndarray, hues, params) -> list[np.ndarray]:
+    """Whether each RGB colour (N, 3) is in each hue band of ``hues`` (the
+    mask test), one (N,) bool array per band."""
     rgb = np.clip(colours, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).reshape(-1, 3)
-    return (
-        (hsv[:, 0] >= hue[0])
-        & (hsv[:, 0] <= hue[1])
-        & (hsv[:, 1] >= params.min_saturation)
-        & (hsv[:, 2] >= params.min_value)
+    strong = (hsv[:, 1] >= params.min_saturation) & (
+        hsv[:, 2] >= params.min_value
     )
+    return [(hsv[:, 0] >= h[0]) & (hsv[:, 0] <= h[1]) & strong for h in hues]
 
 
 def edge_offsets(
@@ -264,9 +287,10 @@ def edge_offsets(
     integral = step * (a.sum(axis=1) - 0.5 * (a[:, 0] + a[:, -1]))
     s0 = integral - half
     ok &= np.abs(s0) < half - 1.0
-    ok &= _classify(colours=c_in, hue=inside_hue, params=params)
-    for hue in outside_hues:
-        ok &= ~_classify(colours=c_out, hue=hue, params=params)
+    (inside,) = _classify(colours=c_in, hues=(inside_hue,), params=params)
+    ok &= inside
+    for outside in _classify(colours=c_out, hues=outside_hues, params=params):
+        ok &= ~outside
     return s0, ok
 
 

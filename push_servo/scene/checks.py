@@ -16,7 +16,8 @@
   which with eq. 45 keeps ``|omega| <= v / r``, eq. 43; eq. 42 itself
   bounds the state, not the gains, and is kept by the planner's choice of
   the motion direction);
-- an occluder window has ``stop >= start``.
+- an occluder window has ``stop >= start``;
+- the projected features' pixel noise is ``>= 0``.
 
 A check that names a field the schema does not have is a programming
 error (AttributeError), not a user's.
@@ -136,6 +137,7 @@ def check_fields(*, scenario, run_key: str = "duration") -> None:
     c.length("track.centre", 3)
     c.positive("track.radius")
     _check_park(c)
+    c.nonnegative("perception.pixel_noise_px")
     _check_occluder(scenario)
     _check_campaign(c)
 

@@ -198,6 +198,23 @@ class OccluderConfig:
 
 
 @dc.dataclass
+class PerceptionConfig:
+    """Where the controller's image features come from.
+
+    ``mode``: ``rendered`` (the cameras render colour images and the
+    controller's OpenCV systems detect the features in them) or
+    ``projected`` (no rendering: the bench projects the true geometry
+    through the true cameras, ``perception.projected_features``, a
+    stand-in for the camera and the detection only; the controller still
+    sees only pixels). ``pixel_noise_px``: the standard deviation (px) of
+    the Gaussian noise added to every projected pixel coordinate.
+    """
+
+    mode: str = "rendered"
+    pixel_noise_px: float = 0.3
+
+
+@dc.dataclass
 class ParkConfig:
     """The parking task: P1's law and gains, the supervisor's geometry.
 
@@ -350,6 +367,7 @@ class Scenario:
     fiducials: bool = False
     # A panel that hides the scene from the head for a while.
     occluder: OccluderConfig = dc.field(default_factory=OccluderConfig)
+    perception: PerceptionConfig = dc.field(default_factory=PerceptionConfig)
     recording: RecordingConfig = dc.field(default_factory=RecordingConfig)
     controller: ControllerConfig = dc.field(default_factory=ControllerConfig)
     track: TrackConfig = dc.field(default_factory=TrackConfig)
@@ -380,6 +398,7 @@ _CHOICES = {
     "park.omega_lever": ("norm", "lateral"),
     "park.reference": ("centre", "pushers"),
     "park.turn_to": ("facing_goal", "goal_heading"),
+    "perception.mode": ("rendered", "projected"),
 }
 
 

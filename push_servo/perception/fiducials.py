@@ -46,7 +46,13 @@ def detect_fiducials(
     ]
     if len(blobs) != count:
         return None
-    points = np.asarray(blobs, float)
+    return order_fiducials(points=np.asarray(blobs, float))
+
+
+def order_fiducials(*, points: np.ndarray) -> np.ndarray:
+    """The points (N, 2) ordered by their angle about their mean (the order
+    a zoom keeps; ``detect_fiducials`` and the projected features use it)."""
+    points = np.asarray(points, float)
     d = points - points.mean(axis=0)
     return points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))]
 
@@ -83,26 +89,52 @@ class TargetTransfer(LeafSystem):
         output_ports:
         - H_CT
 
+    With ``pixels=True`` the fiducials come as pixels instead of an image
+    (the projected features, ``perception.mode: projected``): the input
+    ports are then ``fiducials`` (8: u0 v0 ... u3 v3, in the order of
+    :func:`order_fiducials`) and ``fiducials_valid`` (1).
+
     ``H_CT`` is the row-major 3x3 homography (9) mapping a target-image
     pixel to the current image; the identity until the fiducials are seen,
     and the last measurement while they are hidden. Updated once per frame
-    (``period``, ``offset``), like the feature systems.
+    (``period``, ``offset``), like the feature systems; the one fit for
+    both inputs is :func:`transfer_homography`.
     """
 
-    def __init__(self, *, target_fiducials, period: float, offset: float):
+    def __init__(
+        self,
+        *,
+        target_fiducials,
+        period: float,
+        offset: float,
+        pixels: bool = False,
+    ):
         super().__init__()
         self.set_name("target_transfer")
         self._target = np.asarray(target_fiducials, float).reshape(-1, 2)
-        self.DeclareAbstractInputPort("image", Value(ImageRgba8U()))
+        self._pixels = pixels
+        if pixels:
+            n = 2 * len(self._target)
+            self._fiducials = self.DeclareVectorInputPort("fiducials", n)
+            self._valid = self.DeclareVectorInputPort("fiducials_valid", 1)
+        else:
+            self.DeclareAbstractInputPort("image", Value(ImageRgba8U()))
         self._H = self.DeclareDiscreteState(np.eye(3).ravel())
         self.DeclareStateOutputPort("H_CT", self._H)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=offset, update=self._update
         )
 
-    def _update(self, context, discrete_state) -> EventStatus:
+    def _current(self, context) -> np.ndarray | None:
+        if self._pixels:
+            if self._valid.Eval(context)[0] < 0.5:
+                return None
+            return self._fiducials.Eval(context).reshape(-1, 2)
         rgb = image_rgb(port=self.get_input_port(), context=context)
-        current = None if rgb is None else detect_fiducials(rgb=rgb)
+        return None if rgb is None else detect_fiducials(rgb=rgb)
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        current = self._current(context)
         if current is not None:
             H = transfer_homography(target=self._target, current=current)
             discrete_state.get_mutable_vector(self._H).SetFromVector(H.ravel())

@@ -254,7 +254,7 @@ def outline_points(
     return points, angles[rows]
 
 
-def _angular_coverage_deg(angles: np.ndarray) -> float:
+def angular_coverage_deg(angles: np.ndarray) -> float:
     """The total angle covered by rays (largest gap removed)."""
     if len(angles) < 2:
         return 0.0
@@ -327,7 +327,7 @@ def detect_marker(
             np.abs(np.linalg.norm(points - new_centre, axis=1) - new_radius)
             <= p.residual_gates_px[-1]
         )
-        coverage = _angular_coverage_deg(angles[keep])
+        coverage = angular_coverage_deg(angles[keep])
         centre, radius = new_centre, new_radius
 
     def invalid(reason):

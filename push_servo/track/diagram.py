@@ -21,7 +21,7 @@ from push_servo.control.adaptive_controller import (
 )
 from push_servo.control.nominal_arm import make_nominal_servo, true_R_ClB
 from push_servo.control.visual_servo import SIDES, AddVisualServo
-from push_servo.perception.projected_markers import ProjectedMarkers
+from push_servo.perception.projected_features import AddProjectedFeatures
 from push_servo.perception.tool_features import ToolFeatures
 from push_servo.scene.builder import AddMeshcat, AddScene
 from push_servo.scene.scenario import Scenario
@@ -131,32 +131,26 @@ def BuildTrackDiagram(
     # --- Features. ---------------------------------------------------------
     name = arm.config.name
     if synthetic:
-        markers = builder.AddSystem(
-            ProjectedMarkers(
-                plant=plant,
-                frame_name="marker",
-                model_instance=arm.tool,
-                K=intrinsic_matrix(camera=left_config),
-                X_HR=head_camera_poses(baseline=head.baseline)["right"],
-                width=left_config.width,
-                height=left_config.height,
-                period=period,
-            )
-        )
-        markers.set_name("projected_markers")
-        builder.Connect(
-            plant.get_state_output_port(), markers.get_input_port(0)
-        )
-        builder.Connect(
-            scene.head_mount.GetOutputPort("X_WH"), markers.get_input_port(1)
-        )
+        # A perfect marker detector: the true marker projected through the
+        # true cameras (noise-free, in the K model's pixel convention like
+        # the desired path), under the detector's validity rules.
         for side in SIDES:
-            builder.Connect(
-                markers.GetOutputPort(f"{side}_pixel"), servo.pixel[side]
+            features = AddProjectedFeatures(
+                builder=builder,
+                scene=scene,
+                scenario=scenario,
+                side=side,
+                period=period,
+                offset=offset,
+                pixel_noise_px=0.0,
+                render_offset_px=(0.0, 0.0),
             )
-            # One flag for both images.
             builder.Connect(
-                markers.GetOutputPort("valid"), servo.pixel_valid[side]
+                features.GetOutputPort(f"{name}_marker"), servo.pixel[side]
+            )
+            builder.Connect(
+                features.GetOutputPort(f"{name}_marker_valid"),
+                servo.pixel_valid[side],
             )
     else:
         for side in SIDES:

@@ -225,7 +225,7 @@ def test_first_frame_is_seen_without_delay(output_delay):
     )
 
 
-# The image feature modules (not sensor models such as projected_markers).
+# The image feature modules (not sensor models such as projected_features).
 FEATURE_MODULES = (
     "box_detection.py",
     "box_features.py",

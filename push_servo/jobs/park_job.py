@@ -3,7 +3,6 @@
 import json
 from pathlib import Path
 
-from push_servo.park.controller import target_corners
 from push_servo.park.episode import run_park_episode
 from push_servo.park.plots import write_park_plots
 from push_servo.scene.scenario import load_scenario
@@ -45,10 +44,7 @@ def run(args) -> int:
             built=built,
             context=episode.context,
             out_dir=args.plots,
-            target_corners=target_corners(
-                target_image=built.target_image,
-                box_size=built.scenario.box.size[:2],
-            ),
+            target_corners=built.target.corners,
         ):
             print(f"wrote {path}")
     if args.record:

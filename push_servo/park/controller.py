@@ -1,17 +1,22 @@
 """The parking controller: one sub-diagram behind the uncalibrated boundary.
 
 Its input ports are exactly what a robot on a real bench would have: the two
-colour images and the arms' joint states. Its construction takes the target
-image (rendered once, the box at its goal) and the nominal models
-(:class:`NominalModels`: the stereo rig off by a configurable error, the
-arms' kinematics with inertial parameters off by a configurable error, the
-box's rough size, a rough guess of the head's orientation). Nothing else
-crosses the boundary; ``tests/park/test_park_boundary.py`` asserts it.
+colour images and the arms' joint states (``inputs="images"``), or, with
+``inputs="features"`` (``perception.mode: projected``), the pixels the
+feature systems would have found in those images instead of the images.
+Its construction takes the target (:class:`TargetFeatures`: the box's
+corners, and the fiducials, in the image of the box at its goal) and the
+nominal models (:class:`NominalModels`: the stereo rig off by a
+configurable error, the arms' kinematics with inertial parameters off by a
+configurable error, the box's rough size, a rough guess of the head's
+orientation). Nothing else crosses the boundary;
+``tests/park/test_park_boundary.py`` asserts it.
 
 Inside (docs/architecture.md): BoxFeatures and ToolFeatures on both
-images -> PushSupervisor (plan, phases) with PolarController (P1 eq. 6,
-24-25, 42-44) and PusherAllocation (P1 eq. 5, 65-67) -> per arm, the
-visual servo of ``control.visual_servo.AddVisualServo``:
+images (or the feature inputs) -> PushSupervisor (plan, phases) with
+PolarController (P1 eq. 6, 24-25, 42-44) and PusherAllocation (P1 eq. 5,
+65-67) -> per arm, the visual servo of
+``control.visual_servo.AddVisualServo``:
 ToolPointKinematics + StereoVisualSpace (P2 sec. II, eq. 15) ->
 AdaptiveVisualTorqueController (P2 sec. III) -> torques.
 """
@@ -19,7 +24,8 @@ AdaptiveVisualTorqueController (P2 sec. III) -> torques.
 import dataclasses as dc
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
+from pydrake.systems.primitives import PassThrough
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.config_io import ConfigError
@@ -78,46 +84,134 @@ def target_corners(
     return detection.corners
 
 
-def BuildParkController(
-    *,
-    target_image: ImageRgba8U,
-    nominal: NominalModels,
-    config: ParkConfig,
-) -> Diagram:
-    """The controller sub-diagram (see the module docstring).
+@dc.dataclass
+class TargetFeatures:
+    """The target as the controller is given it: the box-top corners (4, 2)
+    of the left image of the box at its goal, in the object-fixed order,
+    and the fiducials (4, 2) seen in that image (None without fiducials)."""
 
-    Input ports: ``left_image``, ``right_image``, ``{arm}_state``.
-    Output ports: ``{arm}_torque``, and for logs and plots ``phase``,
-    ``outcome``,
-    ``polar_state``, ``object_velocity``, ``pushing_points``, ``plan``,
-    ``box_corners``, ``{arm}_marker`` (left image), ``{arm}_X_s``,
-    ``{arm}_X_sd``, ``{arm}_R_ClB`` (the rotation estimate).
-    """
-    builder = DiagramBuilder()
-    names = [arm.name for arm in nominal.arms]
-    period, offset = nominal.camera_period, nominal.camera_offset
+    corners: np.ndarray
+    fiducials: np.ndarray | None = None
 
-    box, tools, image_ports = {}, {}, {}
+
+def target_from_image(
+    *, target_image: ImageRgba8U, box_size=(0.40, 0.30)
+) -> TargetFeatures:
+    """The target detected in the target image (raises TargetNotFound)."""
+    return TargetFeatures(
+        corners=target_corners(target_image=target_image, box_size=box_size),
+        fiducials=detect_fiducials(rgb=np.asarray(target_image.data)[:, :, :3]),
+    )
+
+
+INPUTS = ("images", "features")
+
+
+def feature_input_names(*, arms, fiducials: bool) -> list[tuple[str, int]]:
+    """(name, size) of the controller's feature input ports with
+    ``inputs="features"``: per camera side the box's ``corners`` and
+    ``valid`` and each arm's marker, and the left fiducials."""
+    names = []
     for side in SIDES:
-        box[side] = builder.AddSystem(
+        names += [(f"{side}_box_corners", 8), (f"{side}_box_valid", 1)]
+        for arm in arms:
+            names += [
+                (f"{side}_{arm}_marker", 2),
+                (f"{side}_{arm}_marker_valid", 1),
+            ]
+    if fiducials:
+        names += [("left_fiducials", 8), ("left_fiducials_valid", 1)]
+    return names
+
+
+def _add_feature_sources(
+    builder: DiagramBuilder,
+    *,
+    inputs: str,
+    names: list[str],
+    nominal: NominalModels,
+    fiducials: bool,
+) -> tuple[dict[str, OutputPort], object]:
+    """The features the controller works from, by feature input name
+    (``feature_input_names``), and the left image's input index (None
+    with ``inputs="features"``).
+
+    ``images``: BoxFeatures and ToolFeatures on the exported
+    ``{side}_image`` inputs. ``features``: each feature input is exported
+    through a ``PassThrough`` (named ``{input}_input``), so the rest of
+    the controller is wired the same way in both modes.
+    """
+    period, offset = nominal.camera_period, nominal.camera_offset
+    ports, left_image = {}, None
+    if inputs == "features":
+        for name, size in feature_input_names(arms=names, fiducials=fiducials):
+            source = builder.AddSystem(PassThrough(vector_size=size))
+            source.set_name(f"{name}_input")
+            builder.ExportInput(source.get_input_port(), name)
+            ports[name] = source.get_output_port()
+        return ports, None
+    for side in SIDES:
+        box = builder.AddSystem(
             BoxFeatures(
                 period=period,
                 offset=offset,
                 params=box_detection_params(box_size=nominal.box_size),
             )
         )
-        box[side].set_name(f"{side}_box_features")
-        tools[side] = builder.AddSystem(
+        box.set_name(f"{side}_box_features")
+        tools = builder.AddSystem(
             ToolFeatures(names=names, period=period, offset=offset)
         )
-        tools[side].set_name(f"{side}_tool_features")
-        image = builder.ExportInput(box[side].get_input_port(), f"{side}_image")
-        builder.ConnectInput(image, tools[side].get_input_port())
-        image_ports[side] = image
+        tools.set_name(f"{side}_tool_features")
+        image = builder.ExportInput(box.get_input_port(), f"{side}_image")
+        builder.ConnectInput(image, tools.get_input_port())
+        if side == "left":
+            left_image = image
+        ports[f"{side}_box_corners"] = box.GetOutputPort("corners")
+        ports[f"{side}_box_valid"] = box.GetOutputPort("valid")
+        for arm in names:
+            for suffix in ("marker", "marker_valid"):
+                ports[f"{side}_{arm}_{suffix}"] = tools.GetOutputPort(
+                    f"{arm}_{suffix}"
+                )
+    return ports, left_image
 
-    corners_T = target_corners(
-        target_image=target_image, box_size=nominal.box_size
+
+def BuildParkController(
+    *,
+    target: TargetFeatures,
+    nominal: NominalModels,
+    config: ParkConfig,
+    inputs: str = "images",
+) -> Diagram:
+    """The controller sub-diagram (see the module docstring).
+
+    Input ports: ``left_image``, ``right_image`` (``inputs="images"``) or
+    the feature inputs of :func:`feature_input_names` (``inputs=
+    "features"``: ``{side}_box_corners``, ``{side}_box_valid``,
+    ``{side}_{arm}_marker``, ``{side}_{arm}_marker_valid``, and with
+    target fiducials ``left_fiducials``, ``left_fiducials_valid``); and
+    ``{arm}_state``.
+    Output ports: ``{arm}_torque``, and for logs and plots ``phase``,
+    ``outcome``,
+    ``polar_state``, ``object_velocity``, ``pushing_points``, ``plan``,
+    ``box_corners``, ``{arm}_marker`` (left image), ``{arm}_X_s``,
+    ``{arm}_X_sd``, ``{arm}_R_ClB`` (the rotation estimate).
+    """
+    if inputs not in INPUTS:
+        raise ValueError(f"inputs must be one of {INPUTS}, not {inputs!r}")
+    builder = DiagramBuilder()
+    names = [arm.name for arm in nominal.arms]
+    period, offset = nominal.camera_period, nominal.camera_offset
+    with_fiducials = target.fiducials is not None
+    feature, left_image = _add_feature_sources(
+        builder,
+        inputs=inputs,
+        names=names,
+        nominal=nominal,
+        fiducials=with_fiducials,
     )
+    corners_T = np.asarray(target.corners, float).reshape(4, 2)
     polar = builder.AddSystem(
         PolarController(
             gains=polar_gains(config),
@@ -127,11 +221,9 @@ def BuildParkController(
         )
     )
     builder.Connect(
-        box["left"].GetOutputPort("corners"), polar.GetInputPort("box_corners")
+        feature["left_box_corners"], polar.GetInputPort("box_corners")
     )
-    builder.Connect(
-        box["left"].GetOutputPort("valid"), polar.GetInputPort("box_valid")
-    )
+    builder.Connect(feature["left_box_valid"], polar.GetInputPort("box_valid"))
 
     allocation = builder.AddSystem(
         PusherAllocation(
@@ -142,8 +234,7 @@ def BuildParkController(
         )
     )
     builder.Connect(
-        box["left"].GetOutputPort("corners"),
-        allocation.GetInputPort("box_corners"),
+        feature["left_box_corners"], allocation.GetInputPort("box_corners")
     )
     for name in ("object_velocity", "object_frame", "pushing_points"):
         builder.Connect(
@@ -166,11 +257,11 @@ def BuildParkController(
     )
     for side in SIDES:
         builder.Connect(
-            box[side].GetOutputPort("corners"),
+            feature[f"{side}_box_corners"],
             supervisor.GetInputPort(f"box_corners_{side}"),
         )
         builder.Connect(
-            box[side].GetOutputPort("valid"),
+            feature[f"{side}_box_valid"],
             supervisor.GetInputPort(f"box_valid_{side}"),
         )
         builder.Connect(
@@ -183,14 +274,22 @@ def BuildParkController(
         )
     # A zoom: static fiducials seen in the target image give the map of the
     # target into the current image (perception.fiducials).
-    fiducials_T = detect_fiducials(rgb=np.asarray(target_image.data)[:, :, :3])
-    if fiducials_T is not None:
+    if with_fiducials:
         transfer = builder.AddSystem(
             TargetTransfer(
-                target_fiducials=fiducials_T, period=period, offset=offset
+                target_fiducials=target.fiducials,
+                period=period,
+                offset=offset,
+                pixels=left_image is None,
             )
         )
-        builder.ConnectInput(image_ports["left"], transfer.get_input_port())
+        if left_image is None:
+            for name in ("fiducials", "fiducials_valid"):
+                builder.Connect(
+                    feature[f"left_{name}"], transfer.GetInputPort(name)
+                )
+        else:
+            builder.ConnectInput(left_image, transfer.get_input_port())
         builder.Connect(
             transfer.GetOutputPort("H_CT"),
             supervisor.GetInputPort("target_transfer"),
@@ -216,18 +315,15 @@ def BuildParkController(
         servo = AddVisualServo(builder, arm=arm, nominal=nominal)
         for side in SIDES:
             builder.Connect(
-                tools[side].GetOutputPort(f"{n}_marker_valid"),
-                servo.pixel_valid[side],
+                feature[f"{side}_{n}_marker_valid"], servo.pixel_valid[side]
             )
         state = builder.ExportInput(servo.state[0], f"{n}_state")
         for port in servo.state[1:]:
             builder.ConnectInput(state, port)
         for side in SIDES:
-            builder.Connect(
-                tools[side].GetOutputPort(f"{n}_marker"), servo.pixel[side]
-            )
+            builder.Connect(feature[f"{side}_{n}_marker"], servo.pixel[side])
         builder.Connect(
-            tools["left"].GetOutputPort(f"{n}_marker"),
+            feature[f"left_{n}_marker"],
             supervisor.GetInputPort(f"{n}_marker_pixel"),
         )
         builder.Connect(
@@ -238,9 +334,7 @@ def BuildParkController(
         builder.Connect(supervisor.GetOutputPort(f"{n}_X_sd"), servo.X_sd)
         builder.Connect(supervisor.GetOutputPort(f"{n}_Xdot_sd"), servo.Xdot_sd)
         builder.ExportOutput(servo.tau, f"{n}_torque")
-        builder.ExportOutput(
-            tools["left"].GetOutputPort(f"{n}_marker"), f"{n}_marker"
-        )
+        builder.ExportOutput(feature[f"left_{n}_marker"], f"{n}_marker")
         builder.ExportOutput(servo.X_s, f"{n}_X_s")
         builder.ExportOutput(supervisor.GetOutputPort(f"{n}_X_sd"), f"{n}_X_sd")
         builder.ExportOutput(servo.R_ClW, f"{n}_R_ClB")
@@ -251,7 +345,7 @@ def BuildParkController(
         builder.ExportOutput(polar.GetOutputPort(name), name)
     builder.ExportOutput(supervisor.GetOutputPort("plan"), "plan")
     builder.ExportOutput(supervisor.GetOutputPort("prediction"), "prediction")
-    builder.ExportOutput(box["left"].GetOutputPort("corners"), "box_corners")
+    builder.ExportOutput(feature["left_box_corners"], "box_corners")
     diagram = builder.Build()
     diagram.set_name("park_controller")
     return diagram

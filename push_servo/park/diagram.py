@@ -1,10 +1,18 @@
 """The parking diagram: the scene, the stereo head and the controller.
 
-:func:`BuildParkDiagram` plays the bench: it renders the target image once
-(the box at its goal, arms at home), makes the nominal models with their
-configured errors, and wires :func:`BuildParkController` between the
-cameras and the arms. Loggers record what the controller outputs and, for
-scoring and plots only, the true plant state.
+:func:`BuildParkDiagram` plays the bench: it makes the target (the box at
+its goal, arms at home, seen by the left camera), makes the nominal models
+with their configured errors, and wires :func:`BuildParkController`
+between the cameras and the arms. Loggers record what the controller
+outputs and, for scoring and plots only, the true plant state.
+
+``perception.mode``: ``rendered`` renders the target image once and the
+cameras' images at their rate, and the controller detects the features in
+them. ``projected`` renders nothing: the cameras are left out of the scene
+and a ``ProjectedFeatures`` per camera (``{side}_projected_features``,
+bench side) gives the controller's feature inputs from the true geometry
+and the true cameras; the target is projected the same way at t = 0. It
+stands in for the camera and OpenCV only.
 """
 
 import dataclasses as dc
@@ -17,21 +25,34 @@ from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.control.nominal_arm import NominalServo, make_nominal_servo
 from push_servo.park.contact_monitor import ContactMonitor
-from push_servo.park.controller import BuildParkController, NominalModels
+from push_servo.park.controller import (
+    BuildParkController,
+    NominalModels,
+    TargetFeatures,
+    TargetNotFound,
+    feature_input_names,
+    target_from_image,
+)
+from push_servo.perception.projected_features import AddProjectedFeatures
 from push_servo.scene.builder import AddMeshcat, AddScene, BuildSceneDiagram
 from push_servo.scene.scenario import Scenario
 
 LOG_PERIOD = 0.04
 
 
-def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
-    """The left camera's image of the box at its goal, arms at home."""
-    goal = dc.replace(
+def _goal_scenario(scenario: Scenario) -> Scenario:
+    """The scene of the target: the box at its goal, arms at home, no
+    occluder."""
+    return dc.replace(
         scenario,
         box=dc.replace(scenario.box, start=list(scenario.box.goal)),
         occluder=dc.replace(scenario.occluder, start=0, stop=0),
     )
-    built = BuildSceneDiagram(scenario=goal)
+
+
+def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
+    """The left camera's image of the box at its goal, arms at home."""
+    built = BuildSceneDiagram(scenario=_goal_scenario(scenario))
     context = built.diagram.CreateDefaultContext()
     camera = built.diagram.GetSubsystemByName("left_camera")
     image = camera.GetOutputPort("color_image").Eval(
@@ -40,6 +61,46 @@ def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
     copy = ImageRgba8U(image.width(), image.height())
     copy.mutable_data[:] = image.data
     return copy
+
+
+def project_target(*, scenario: Scenario) -> TargetFeatures:
+    """The target without rendering: the box top at its goal (arms at home)
+    and the fiducials projected through the true left camera at t = 0,
+    with the projected features' validity rules and no noise (raises
+    TargetNotFound)."""
+    goal = dc.replace(_goal_scenario(scenario), cameras_enabled=False)
+    builder = DiagramBuilder()
+    scene = AddScene(builder=builder, scenario=goal)
+    left = AddProjectedFeatures(
+        builder=builder,
+        scene=scene,
+        scenario=goal,
+        side="left",
+        period=1.0,
+        offset=0.0,
+        pixel_noise_px=0.0,
+    )
+    diagram = builder.Build()
+    context = left.GetMyContextFromRoot(diagram.CreateDefaultContext())
+    frame = left.project(
+        query=left.GetInputPort("query_object").Eval(context),
+        X_WH=left.GetInputPort("X_WH").Eval(context),
+        t=0.0,
+    )
+    if frame.box_reason:
+        raise TargetNotFound(
+            "the goal pose does not put the box top in view of the left "
+            f"camera ({frame.box_reason})"
+        )
+    fiducials = None
+    if scenario.fiducials:
+        if frame.fiducials_reason:
+            raise TargetNotFound(
+                f"the target does not show the fiducials "
+                f"({frame.fiducials_reason})"
+            )
+        fiducials = frame.fiducials
+    return TargetFeatures(corners=frame.corners, fiducials=fiducials)
 
 
 def make_nominal_models(
@@ -61,7 +122,9 @@ class ParkDiagram:
     controller: Diagram
     logs: dict[str, VectorLogSink]
     visualizer: MeshcatVisualizer | None
-    target_image: ImageRgba8U
+    target: TargetFeatures
+    # The rendered target image (None with perception.mode: projected).
+    target_image: ImageRgba8U | None
     contact_monitor: ContactMonitor
 
 
@@ -72,19 +135,43 @@ def BuildParkDiagram(
     if len(scenario.arms) != 2 or not scenario.box.enabled:
         raise ValueError("the park scenario needs two arms and the box")
     rng = np.random.default_rng(scenario.seed)
-    target_image = render_target_image(scenario=scenario)
+    projected = scenario.perception.mode == "projected"
+    target_image = None
+    if projected:
+        target = project_target(scenario=scenario)
+    else:
+        target_image = render_target_image(scenario=scenario)
+        target = target_from_image(
+            target_image=target_image, box_size=scenario.box.size[:2]
+        )
     nominal = make_nominal_models(scenario=scenario, rng=rng)
     builder = DiagramBuilder()
-    scene = AddScene(builder=builder, scenario=scenario)
+    scene = AddScene(
+        builder=builder,
+        scenario=dc.replace(scenario, cameras_enabled=not projected),
+    )
     controller = builder.AddSystem(
         BuildParkController(
-            target_image=target_image, nominal=nominal, config=scenario.park
+            target=target,
+            nominal=nominal,
+            config=scenario.park,
+            inputs="features" if projected else "images",
         )
     )
-    for side in ("left", "right"):
-        builder.Connect(
-            scene.images[side], controller.GetInputPort(f"{side}_image")
+    if projected:
+        _connect_projected_features(
+            builder=builder,
+            scene=scene,
+            scenario=scenario,
+            nominal=nominal,
+            controller=controller,
+            fiducials=target.fiducials is not None,
         )
+    else:
+        for side in ("left", "right"):
+            builder.Connect(
+                scene.images[side], controller.GetInputPort(f"{side}_image")
+            )
     plant = scene.plant
     for arm in scene.arms:
         name = arm.config.name
@@ -125,9 +212,38 @@ def BuildParkDiagram(
         controller=controller,
         logs=logs,
         visualizer=visualizer,
+        target=target,
         target_image=target_image,
         contact_monitor=monitor,
     )
+
+
+def _connect_projected_features(
+    *, builder, scene, scenario, nominal, controller, fiducials: bool
+) -> None:
+    """A ProjectedFeatures per camera, sampled like the controller's
+    feature systems would be, wired to the controller's feature inputs."""
+    sources = {
+        side: AddProjectedFeatures(
+            builder=builder,
+            scene=scene,
+            scenario=scenario,
+            side=side,
+            period=nominal.camera_period,
+            offset=nominal.camera_offset,
+        )
+        for side in ("left", "right")
+    }
+    arms = [arm.config.name for arm in scene.arms]
+    for name, _ in feature_input_names(arms=arms, fiducials=fiducials):
+        side, feature = name.split("_", 1)
+        # The box's ports are BoxFeatures' names, the markers ToolFeatures'.
+        port = {"box_corners": "corners", "box_valid": "valid"}.get(
+            feature, feature
+        )
+        builder.Connect(
+            sources[side].GetOutputPort(port), controller.GetInputPort(name)
+        )
 
 
 def box_pose_errors(*, plant, plant_context, scenario: Scenario):

@@ -4,14 +4,29 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from push_servo.park.controller import feature_input_names
 from push_servo.park.diagram import BuildParkDiagram
 from push_servo.park.phases import Phase
-from push_servo.scene.scenario import Scenario
+from push_servo.perception.projected_features import ProjectedFeatures
+from push_servo.scene.scenario import Scenario, load_scenario
+
+ARMS = ["iiwa_left", "iiwa_right"]
 
 
 @pytest.fixture(scope="module")
 def park():
     return BuildParkDiagram(scenario=Scenario())
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["", "fiducials"])
+def projected(request):
+    """perception.mode: projected (with and without fiducials)."""
+    overrides = ["perception.mode=projected"]
+    if request.param:
+        overrides.append("fiducials=true")
+    return BuildParkDiagram(
+        scenario=load_scenario(overrides=overrides, run_key="park.max_time")
+    )
 
 
 def test_controller_inputs_are_exactly_the_allowed_signals(park):
@@ -38,6 +53,45 @@ def test_controller_is_wired_to_cameras_and_joint_states_only(park):
     for (src, src_port), (dst, dst_port) in _connections(diagram):
         if dst == "park_controller":
             assert (src, src_port) in allowed, f"{src}.{src_port} -> {dst_port}"
+
+
+def test_projected_mode_gives_the_controller_pixels_only(projected):
+    """With projected features the controller's inputs are the feature
+    systems' pixels and flags (no image, no pose, no camera), fed only by
+    the bench's ProjectedFeatures, and nothing inside it projects."""
+    dut = projected.controller
+    inputs = {
+        dut.get_input_port(i).get_name() for i in range(dut.num_input_ports())
+    }
+    fiducials = projected.scenario.fiducials
+    expected = {
+        name for name, _ in feature_input_names(arms=ARMS, fiducials=fiducials)
+    }
+    assert ("left_fiducials" in expected) == fiducials
+    assert inputs == expected | {f"{arm}_state" for arm in ARMS}
+    plant = projected.scene.plant
+    states = {
+        (plant.get_name(), plant.get_state_output_port(arm.iiwa).get_name())
+        for arm in projected.scene.arms
+    }
+    for (src, src_port), (dst, dst_port) in _connections(projected.diagram):
+        if dst == "park_controller":
+            if src in ("left_projected_features", "right_projected_features"):
+                assert dst_port.startswith(src.split("_")[0]), dst_port
+            else:
+                assert (src, src_port) in states, f"{src}.{src_port}"
+    assert ProjectedFeatures not in {type(s) for s in dut.GetSystems()}
+    systems = [s.get_name() for s in projected.diagram.GetSystems()]
+    assert not any("camera" in name for name in systems), systems
+
+
+def test_projected_mode_plans_from_the_first_frames(projected):
+    simulator = Simulator(projected.diagram)
+    simulator.AdvanceTo(0.2)
+    dut = projected.controller
+    sub = dut.GetMyContextFromRoot(simulator.get_context())
+    assert dut.GetOutputPort("plan").Eval(sub)[0] == 1.0, "no feasible plan"
+    assert Phase(int(dut.GetOutputPort("phase").Eval(sub)[0])) == Phase.ABOVE
 
 
 def _connections(diagram):

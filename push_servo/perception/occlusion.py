@@ -147,42 +147,66 @@ _HITS = {
 }
 
 
+def bounding_radius(part: _Part) -> float:
+    """The radius of a sphere about the part's centre that holds it."""
+    if part.kind == "sphere":
+        return part.sizes[0]
+    if part.kind == "box":
+        return 0.5 * float(np.linalg.norm(part.sizes))
+    r, length = part.sizes
+    return float(np.hypot(r, 0.5 * length))
+
+
+def segments_near_spheres(
+    *, p0: np.ndarray, p1: np.ndarray, centres: np.ndarray, radii: np.ndarray
+) -> np.ndarray:
+    """(N, G) bool: segment n (p0 (N, 3) -> p1 (3,)) comes within
+    ``radii[g]`` of ``centres[g]`` (G, 3): the broad phase of
+    :class:`SceneOccluders`."""
+    v = p0 - p1  # (N, 3), from the common end p1.
+    w = centres - p1  # (G, 3)
+    vv = np.einsum("ij,ij->i", v, v)[:, None]
+    wv = v @ w.T  # (N, G)
+    s = np.clip(wv / np.maximum(vv, 1e-300), 0.0, 1.0)
+    d2 = np.einsum("ij,ij->i", w, w)[None, :] - 2.0 * s * wv + s * s * vv
+    return d2 < (radii**2)[None, :]
+
+
 class SceneOccluders:
     """Every geometry the cameras render (perception role), as primitives.
 
-    :meth:`hidden` tells, for segments from feature points to a camera
-    centre, which are blocked by some geometry other than the ones each
-    point lies on: one NumPy test per kind of primitive for all segments
-    and all primitives of that kind. Raises ``ValueError`` at
-    construction for a rendered geometry that is not a primitive (a mesh),
-    naming it.
+    :meth:`hidden` tells, for segments from feature points to a common end
+    (the camera centre), which are blocked by some geometry other than the
+    ones each point lies on. A broad phase (each primitive's bounding
+    sphere against all segments, one NumPy expression) leaves the few
+    pairs that may meet; each kind of primitive then tests its pairs
+    exactly. Raises ``ValueError`` at construction for a rendered geometry
+    that is not a primitive (a mesh), naming it.
     """
 
     def __init__(self, *, inspector: SceneGraphInspector):
         self.geometry_ids = list(inspector.GetAllGeometryIds(Role.kPerception))
         self._index = {g: i for i, g in enumerate(self.geometry_ids)}
-        groups: dict[str, list] = {}
+        parts = []
         for column, geometry_id in enumerate(self.geometry_ids):
             shape = inspector.GetShape(geometry_id)
-            parts = primitive_parts(shape)
-            if parts is None:
+            shape_parts = primitive_parts(shape)
+            if shape_parts is None:
                 name = inspector.GetName(geometry_id)
                 raise ValueError(
                     f"projected features: the rendered geometry {name!r} is "
                     f"a {type(shape).__name__}, not a primitive (sphere, "
                     "box, cylinder, capsule)"
                 )
-            for part in parts:
-                groups.setdefault(part.kind, []).append((column, part))
-        self._groups = [
-            (
-                kind,
-                np.array([c for c, _ in members]),
-                np.array([p.sizes for _, p in members], float),
-                np.array([p.p_GP for _, p in members], float),
-            )
-            for kind, members in groups.items()
-        ]
+            parts += [(column, part) for part in shape_parts]
+        self._column = np.array([c for c, _ in parts])
+        self._p_GP = np.array([p.p_GP for _, p in parts], float)
+        self._radius = np.array([bounding_radius(p) for _, p in parts])
+        self._kind = np.array([p.kind for _, p in parts])
+        sizes = np.zeros((len(parts), 3))
+        for i, (_, part) in enumerate(parts):
+            sizes[i, : len(part.sizes)] = part.sizes
+        self._sizes = sizes
 
     def index(self, geometry_id) -> int:
         """The column of a geometry in the ``exclude`` masks."""
@@ -200,17 +224,23 @@ class SceneOccluders:
         (3,) passes inside a geometry that is not excluded for it
         (``exclude`` (N, number of geometries) bool)."""
         poses = [query.GetPoseInWorld(g) for g in self.geometry_ids]
-        R_all = np.array([X.rotation().matrix() for X in poses])
-        t_all = np.array([X.translation() for X in poses])
+        R = np.array([X.rotation().matrix() for X in poses])[self._column]
+        t = np.array([X.translation() for X in poses])[self._column]
+        t = t + np.einsum("gij,gj->gi", R, self._p_GP)
         p0 = np.asarray(points_W, float)
         p1 = np.asarray(camera_W, float)
+        near = segments_near_spheres(
+            p0=p0, p1=p1, centres=t, radii=self._radius
+        )
+        near &= ~exclude[:, self._column]
+        n, g = np.nonzero(near)
         hidden = np.zeros(len(p0), bool)
-        for kind, columns, sizes, p_GP in self._groups:
-            R = R_all[columns]  # (G, 3, 3)
-            t = t_all[columns] + np.einsum("gij,gj->gi", R, p_GP)
-            # Into each part's frame, (p - t)^T R: (G, N, 3) and (G, 1, 3).
-            a = np.matmul(p0[None, :, :] - t[:, None, :], R)
-            b = np.matmul((p1 - t)[:, None, :], R)
-            hits = _HITS[kind](a, b, sizes[:, None, :]) & ~exclude[:, columns].T
-            hidden |= hits.any(axis=0)
+        for kind in np.unique(self._kind[g]):
+            pick = self._kind[g] == kind
+            ni, gi = n[pick], g[pick]
+            # Into each part's frame: (p - t)^T R.
+            a = np.einsum("kj,kji->ki", p0[ni] - t[gi], R[gi])
+            b = np.einsum("kj,kji->ki", p1 - t[gi], R[gi])
+            hits = _HITS[kind](a, b, self._sizes[gi])
+            hidden[ni[hits]] = True
         return hidden

@@ -23,10 +23,12 @@ from push_servo.images import rgb_array
 from push_servo.perception.box_detection import detect_box_top
 from push_servo.perception.fiducials import detect_fiducials
 from push_servo.perception.occlusion import (
+    bounding_radius,
     primitive_parts,
     segments_hit_box,
     segments_hit_cylinder,
     segments_hit_sphere,
+    segments_near_spheres,
 )
 from push_servo.perception.projected_features import (
     AddProjectedFeatures,
@@ -362,6 +364,32 @@ def test_segment_hits_match_a_brute_force_sampling(kind, sizes):
             p0=p0, p1=p1, radius=sizes[0], length=sizes[1]
         )
     assert hit.tolist() == [True, False, True]
+
+
+def test_broad_phase_keeps_every_hit():
+    """A segment that hits a part comes within its bounding radius."""
+    rng = np.random.default_rng(3)
+    p0 = rng.uniform(-0.4, 0.4, (2000, 3))
+    end = np.array([0.9, 0.1, 1.2])  # The camera: the segments' common end.
+    for shape in (Box(0.4, 0.3, 0.15), Cylinder(0.1, 0.29), Sphere(0.08)):
+        (part,) = primitive_parts(shape)
+        near = segments_near_spheres(
+            p0=p0,
+            p1=end,
+            centres=np.zeros((1, 3)),
+            radii=np.array([bounding_radius(part)]),
+        )[:, 0]
+        sizes = np.array(part.sizes)
+        if part.kind == "box":
+            hit = segments_hit_box(p0=p0, p1=end[None], size=sizes)
+        elif part.kind == "cylinder":
+            hit = segments_hit_cylinder(
+                p0=p0, p1=end[None], radius=sizes[0], length=sizes[1]
+            )
+        else:
+            hit = segments_hit_sphere(p0=p0, p1=end[None], radius=sizes[0])
+        assert hit.any() and not np.any(hit & ~near), part.kind
+        assert near.mean() < 0.9  # It culls.
 
 
 def test_shapes_become_parts():

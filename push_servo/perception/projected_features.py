@@ -55,6 +55,9 @@ N_EDGE = 10
 FACE_GRID = (6, 5)
 PATCH_GRID = (3, 3)
 N_RIM = 24
+N_RINGS = 3
+# A marker's points: its centre, its outline, its visible cap.
+N_MARKER = 1 + N_RIM + N_RINGS * (N_RIM // 2)
 
 
 @dc.dataclass
@@ -218,7 +221,6 @@ class ProjectedFeatures(LeafSystem):
 
     def _setup_tools(self, plant, inspector, tools) -> None:
         self._tools = {}
-        n = N_RIM + 3 * (N_RIM // 2) + 1
         for name, instance in tools.items():
             body = plant.GetBodyByName("tool_body", instance)
             frame_id = plant.GetBodyFrameIdOrThrow(body.index())
@@ -226,7 +228,7 @@ class ProjectedFeatures(LeafSystem):
             self._tools[name] = dict(
                 geometry=marker, radius=inspector.GetShape(marker).radius()
             )
-            self._groups.append((name, self._mask(n, [marker])))
+            self._groups.append((name, self._mask(N_MARKER, [marker])))
 
     def _setup_fiducials(self, plant, inspector, fiducials) -> None:
         self._fiducials = None
@@ -278,7 +280,11 @@ class ProjectedFeatures(LeafSystem):
         for name, tool in self._tools.items():
             centre = query.GetPoseInWorld(tool["geometry"]).translation()
             rim, interior, _ = sphere_view_samples(
-                centre_W=centre, radius=tool["radius"], camera_W=o, n_rim=N_RIM
+                centre_W=centre,
+                radius=tool["radius"],
+                camera_W=o,
+                n_rim=N_RIM,
+                n_rings=N_RINGS,
             )
             add(name, np.vstack([centre, rim, interior]))
         for i, (disc, p_G) in enumerate(self._fiducials or []):

@@ -2,8 +2,10 @@
 
     python examples/render_system_graphs.py
 
-The files (scene.dot, track.dot, park.dot, park_controller.dot) show the
-systems and their port connections as the builders name them; render one
+The files (scene.dot, track.dot, park.dot, park_controller.dot, and
+park_projected.dot, park_projected_controller.dot with ``perception.mode:
+projected``) show the systems and their port connections as the builders
+name them; render one
 with ``dot -Tsvg diagrams/park.dot -o park.svg`` where Graphviz is installed.
 """
 
@@ -24,6 +26,11 @@ def main() -> None:
     park = BuildParkDiagram(scenario=scenario)
     graphs["park"] = park.diagram
     graphs["park_controller"] = park.controller
+    projected = BuildParkDiagram(
+        scenario=load_scenario(overrides=["perception.mode=projected"])
+    )
+    graphs["park_projected"] = projected.diagram
+    graphs["park_projected_controller"] = projected.controller
     for name, diagram in graphs.items():
         path = DIAGRAMS_DIR / f"{name}.dot"
         path.write_text(diagram.GetGraphvizString(max_depth=1))

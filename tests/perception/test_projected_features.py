@@ -17,8 +17,14 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from push_servo.images import rgb_array
+from push_servo.park.controller import target_from_image
+from push_servo.park.diagram import project_target, render_target_image
 from push_servo.perception.box_detection import detect_box_top
-from push_servo.perception.fiducials import detect_fiducials
+from push_servo.perception.fiducials import (
+    TargetTransfer,
+    detect_fiducials,
+    transfer_homography,
+)
 from push_servo.perception.projected_features import (
     AddProjectedFeatures,
     ProjectedFeatures,
@@ -351,6 +357,51 @@ def test_noise_and_hold_on_invalid(system):
     assert dut.GetOutputPort("iiwa_left_marker_valid").Eval(context)[0] == 1.0
     moved = dut.GetOutputPort("iiwa_left_marker").Eval(context)
     assert 0 < np.abs(moved - marker).max() < 3.0  # A new noise draw.
+
+
+def test_target_transfer_on_pixels_holds_when_unseen():
+    target = np.array([[100.0, 50.0], [500.0, 60.0], [520.0, 300.0], [90, 310]])
+    dut = TargetTransfer(
+        target_fiducials=target, period=DEFAULT_PERIOD, offset=0.0, pixels=True
+    )
+    assert [dut.get_input_port(i).get_name() for i in range(2)] == [
+        "fiducials",
+        "fiducials_valid",
+    ]
+    context = dut.CreateDefaultContext()
+    current = 1.1 * (target - [320.0, 240.0]) + [321.0, 239.0]
+    dut.GetInputPort("fiducials").FixValue(context, current.ravel())
+    dut.GetInputPort("fiducials_valid").FixValue(context, [1.0])
+    _update(dut, context)
+    H = dut.GetOutputPort("H_CT").Eval(context).reshape(3, 3)
+    np.testing.assert_allclose(
+        H, transfer_homography(target=target, current=current), atol=1e-12
+    )
+    np.testing.assert_allclose(H[0, 0], 1.1)
+    dut.GetInputPort("fiducials").FixValue(context, np.zeros(8))
+    dut.GetInputPort("fiducials_valid").FixValue(context, [0.0])
+    _update(dut, context)
+    np.testing.assert_array_equal(
+        dut.GetOutputPort("H_CT").Eval(context).reshape(3, 3), H
+    )
+
+
+@pytest.mark.parametrize("fiducials", [False, True])
+def test_projected_target_matches_the_rendered_target(fiducials):
+    """The target of projected mode (no rendering) against the one detected
+    in the rendered target image."""
+    scenario = Scenario()
+    scenario.fiducials = fiducials
+    rendered = target_from_image(
+        target_image=render_target_image(scenario=scenario),
+        box_size=scenario.box.size[:2],
+    )
+    projected = project_target(scenario=scenario)
+    assert np.abs(projected.corners - rendered.corners).max() < 1.0
+    if fiducials:
+        assert np.abs(projected.fiducials - rendered.fiducials).max() < 1.0
+    else:
+        assert projected.fiducials is None and rendered.fiducials is None
 
 
 # --- the default episode with projected features -------------------------

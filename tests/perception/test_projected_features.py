@@ -39,7 +39,7 @@ from push_servo.scene.builder import (
     X_WBase,
     X_WBox,
 )
-from push_servo.scene.scenario import Scenario
+from push_servo.scene.scenario import Scenario, ZoomStep
 
 SIDES = ("left", "right")
 ARMS = ("iiwa_left", "iiwa_right")
@@ -402,6 +402,46 @@ def test_projected_target_matches_the_rendered_target(fiducials):
         assert np.abs(projected.fiducials - rendered.fiducials).max() < 1.0
     else:
         assert projected.fiducials is None and rendered.fiducials is None
+
+
+def test_projected_fiducials_follow_a_zoom():
+    """The true intrinsics follow the zoom: the transfer measured on the
+    projected fiducials is the zoom's scale."""
+    scenario = Scenario()
+    scenario.fiducials = True
+    scenario.stereo_head.zooms = [
+        ZoomStep(time=0.05, duration=0.01, focal_scale=1.15)
+    ]
+    builder = DiagramBuilder()
+    scene = AddScene(
+        builder=builder, scenario=dc.replace(scenario, cameras_enabled=False)
+    )
+    dut = AddProjectedFeatures(
+        builder=builder,
+        scene=scene,
+        scenario=scenario,
+        side="left",
+        period=DEFAULT_PERIOD,
+        offset=0.0,
+        pixel_noise_px=0.0,
+    )
+    root = builder.Build().CreateDefaultContext()
+    context = dut.GetMyContextFromRoot(root)
+    frames = []
+    for t in (0.0, 0.2):
+        root.SetTime(t)
+        frames.append(
+            dut.project(
+                query=dut.GetInputPort("query_object").Eval(context),
+                X_WH=dut.GetInputPort("X_WH").Eval(context),
+                t=t,
+            )
+        )
+    assert all(f.fiducials_reason == "" for f in frames)
+    H = transfer_homography(
+        target=frames[0].fiducials, current=frames[1].fiducials
+    )
+    assert H[0, 0] == pytest.approx(1.15, abs=1e-9)
 
 
 # --- the default episode with projected features -------------------------

@@ -207,11 +207,13 @@ class PerceptionConfig:
     through the true cameras, ``perception.projected_features``, a
     stand-in for the camera and the detection only; the controller still
     sees only pixels). ``pixel_noise_px``: the standard deviation (px) of
-    the Gaussian noise added to every projected pixel coordinate.
+    the Gaussian noise added to every projected pixel coordinate; the
+    default 0.1 px is the detectors' own error measured on rendered frames
+    (0.07-0.15 px median, README "Projected features").
     """
 
     mode: str = "rendered"
-    pixel_noise_px: float = 0.3
+    pixel_noise_px: float = 0.1
 
 
 @dc.dataclass

@@ -446,11 +446,10 @@ def test_projected_fiducials_follow_a_zoom():
 
 # --- the default episode with projected features -------------------------
 
-# The default episode with projected features parks with the noise of the
-# rendered detections (0.07-0.15 px median, tests/perception). With white
-# noise of the default 0.3 px it stalls 6 deg off: 0.3 px in each image is
-# about 1 cm of stereo depth noise on the triangulated markers at 1.5 m.
-EPISODE_NOISE_PX = 0.1
+# The default episode with projected features, at the default noise (0.1 px,
+# the rendered detections' own error, 0.07-0.15 px median). With white
+# noise of 0.3 px it stalls 6 deg off: 0.3 px in each image is about 1 cm of
+# stereo depth noise on the triangulated markers at 1.5 m.
 
 
 @pytest.fixture(scope="module")
@@ -459,10 +458,7 @@ def projected_episode():
     from push_servo.scene.scenario import load_scenario
 
     scenario = load_scenario(
-        overrides=[
-            "perception.mode=projected",
-            f"perception.pixel_noise_px={EPISODE_NOISE_PX}",
-        ],
+        overrides=["perception.mode=projected"],
         run_key="park.max_time",
     )
     return run_park_episode(scenario=scenario, stream=None).report

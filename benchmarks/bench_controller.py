@@ -1,92 +1,56 @@
 """The cost of one adaptive torque controller tick, and of its regressor.
 
-    python benchmarks/bench_controller.py [--repeats 2000]
+    python benchmarks/bench_controller.py [--repeats 2000] [--blocks 7]
 
-Times, in one run on one arm at random states:
+Times, in one run, on one arm of the controllers' own plant (the iiwa14
+with its tool, ``MakeArmControlPlant``, 94 parameters), each at a new
+random state per call as in the closed loop (so the regressor's cache of
+the position-dependent kinematics never hits):
 
-- ``ArmRegressor.calc`` as shipped: one AutoDiff inverse-dynamics pass with
-  gravity entered as an applied force, and one bias-term pass;
-- the same regressor with gravity as a pass of its own
-  (``CalcGravityGeneralizedForces``), as it was before; the two must agree;
+- ``ArmRegressor.calc``, the NumPy recursive Newton-Euler regressor, and
+  the same at a repeated q (its velocity-dependent part only);
+- ``AutoDiffArmRegressor.calc``, the reference (Drake's AutoDiffXd inverse
+  dynamics and bias term), with the largest difference between the two;
 - one discrete update of ``AdaptiveVisualTorqueController`` with its inputs
-  fixed (regressor, Jacobians, task-priority reference, adaptation law).
+  fixed (regressor, Jacobians, task-priority reference, adaptation law),
+  with each regressor.
 
-The controllers run at 500 Hz on two arms, so 1 ms per tick is 1 s of wall
-time per simulated second.
+Each figure is the median over ``--blocks`` blocks of ``--repeats`` calls
+(a quarter of them for the ticks). The controllers run at 500 Hz on two
+arms, so 1 ms per tick is 1 s of wall time per simulated second.
 """
 
 import argparse
 import time
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient
-from pydrake.multibody.plant import MultibodyPlant
 
 from push_servo.control.adaptive_controller import (
     AdaptiveVisualTorqueController,
 )
-from push_servo.control.regressor import ArmRegressor, _to_autodiff
-from push_servo.scene.parsing import MakeParser
+from push_servo.control.regressor import ArmRegressor
+from push_servo.control.regressor_autodiff import AutoDiffArmRegressor
+from push_servo.scene.builder import MakeArmControlPlant
+from push_servo.scene.scenario import ArmConfig
 
 
-def _arm():
-    plant = MultibodyPlant(0.0)
-    (iiwa,) = MakeParser(plant=plant).AddModels(
-        url="package://push_servo/iiwa14/iiwa14.sdf"
-    )
-    plant.WeldFrames(
-        plant.world_frame(), plant.GetFrameByName("iiwa_link_0", iiwa)
-    )
-    plant.Finalize()
-    return plant, iiwa
+def _median_time(fn, *, repeats, blocks):
+    """Median over blocks of the mean time of one call [s]."""
+    fn(0)
+    times = []
+    for _ in range(blocks):
+        start = time.perf_counter()
+        for i in range(repeats):
+            fn(i)
+        times.append((time.perf_counter() - start) / repeats)
+    return float(np.median(times))
 
 
-def _three_pass(reg: ArmRegressor, *, q, v, v_r, vdot_r):
-    """The rigid columns of Y_r with gravity as a pass of its own."""
-    plant, context = reg._ad_plant, reg._ad_context
-    plant.SetPositions(context, reg._instance, _to_autodiff(q))
-    plant.SetVelocities(context, reg._instance, _to_autodiff(0.5 * (v + v_r)))
-    reg._forces.SetZero()
-    tau_id = plant.CalcInverseDynamics(
-        context, _to_autodiff(reg._full_v(vdot_r)), reg._forces
-    )
-    tau_g = plant.CalcGravityGeneralizedForces(context)
-    plant.SetVelocities(context, reg._instance, _to_autodiff(0.5 * (v - v_r)))
-    c_minus = plant.CalcBiasTerm(context)
-    return (
-        ExtractGradient(tau_id)
-        - ExtractGradient(c_minus)
-        - ExtractGradient(tau_g)
-    )[reg._v_indices]
-
-
-def _time(fn, repeats):
-    fn()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - start) / repeats
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=2000)
-    args = parser.parse_args()
-    plant, iiwa = _arm()
-    reg = ArmRegressor(plant=plant, model_instance=iiwa)
-    rng = np.random.default_rng(0)
-    q, v, v_r, vdot_r = (rng.normal(size=7) for _ in range(4))
-    args_ = dict(q=q, v=v, v_r=v_r, vdot_r=vdot_r)
-    Y = reg.calc(**args_)
-    Y3 = _three_pass(reg, **args_)
-    rigid = Y3.shape[1]
-    error = np.abs(Y[:, :rigid] - Y3).max() / np.abs(Y3).max()
-    t2 = _time(lambda: reg.calc(**args_), args.repeats)
-    t3 = _time(lambda: _three_pass(reg, **args_), args.repeats)
-
-    dut = AdaptiveVisualTorqueController(plant=plant, model_instance=iiwa)
+def _controller(plant, instance, regressor, rng):
+    """A controller with its inputs fixed, its regressor replaced."""
+    dut = AdaptiveVisualTorqueController(plant=plant, model_instance=instance)
+    dut._regressor = regressor  # benchmark only: the reference in the loop
     context = dut.CreateDefaultContext()
-    dut.GetInputPort("arm_state").FixValue(context, np.concatenate([q, v]))
     dut.GetInputPort("X_s").FixValue(context, [320.0, 240.0, 100.0])
     dut.GetInputPort("X_s_valid").FixValue(context, [1.0])
     dut.GetInputPort("X_sd").FixValue(context, [322.0, 241.0, 100.5])
@@ -94,17 +58,72 @@ def main() -> None:
     dut.GetInputPort("J_img").FixValue(
         context, (500.0 * np.eye(3) + rng.normal(size=(3, 3))).ravel()
     )
-    state = context.get_discrete_state().Clone()
-    tick = _time(
-        lambda: dut._update(context, state),
-        args.repeats // 4,
+    return dut, context
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--blocks", type=int, default=7)
+    args = parser.parse_args()
+    config = ArmConfig()
+    plant = MakeArmControlPlant(arm_config=config)
+    instance = plant.GetModelInstanceByName(config.name)
+    numpy_reg = ArmRegressor(plant=plant, model_instance=instance)
+    autodiff_reg = AutoDiffArmRegressor(plant=plant, model_instance=instance)
+    n = numpy_reg.num_joints
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-1.5, 1.5, size=(64, 4, n))
+
+    error = 0.0
+    for q, v, v_r, vdot_r in states:
+        Y = numpy_reg.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r)
+        Y_ad = autodiff_reg.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r)
+        error = max(error, np.abs(Y - Y_ad).max() / np.abs(Y_ad).max())
+
+    def calc(regressor, same_q=False):
+        def fn(i):
+            q, v, v_r, vdot_r = states[i % len(states)]
+            if same_q:
+                q = states[0, 0]
+            regressor.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r)
+
+        return fn
+
+    timing = dict(repeats=args.repeats, blocks=args.blocks)
+    t_numpy = _median_time(calc(numpy_reg), **timing)
+    t_numpy_same_q = _median_time(calc(numpy_reg, same_q=True), **timing)
+    t_autodiff = _median_time(calc(autodiff_reg), **timing)
+
+    ticks = {}
+    for name, regressor in (("numpy", numpy_reg), ("autodiff", autodiff_reg)):
+        dut, context = _controller(plant, instance, regressor, rng)
+        port = dut.GetInputPort("arm_state")
+        state = context.get_discrete_state().Clone()
+
+        def tick(i, dut=dut, context=context, port=port, state=state):
+            q, v = states[i % len(states), :2]
+            port.FixValue(context, np.concatenate([q, v]))
+            dut._update(context, state)
+
+        ticks[name] = _median_time(
+            tick, repeats=max(1, args.repeats // 4), blocks=args.blocks
+        )
+
+    print(f"plant: iiwa14 + tool, {numpy_reg.num_parameters} parameters")
+    print(f"regressor calc, NumPy Newton-Euler: {1e6 * t_numpy:8.1f} us")
+    print(f"  same q (kinematics cached):       {1e6 * t_numpy_same_q:8.1f} us")
+    print(f"regressor calc, AutoDiff reference: {1e6 * t_autodiff:8.1f} us")
+    print(f"  ratio AutoDiff / NumPy:           {t_autodiff / t_numpy:8.1f}")
+    print(f"  largest relative difference:      {error:8.1e}")
+    print(f"controller tick, NumPy:             {1e6 * ticks['numpy']:8.1f} us")
+    print(
+        f"controller tick, AutoDiff:          {1e6 * ticks['autodiff']:8.1f} us"
     )
-    print(f"regressor, 2 passes (shipped): {1e3 * t2:6.3f} ms")
-    print(f"regressor, 3 passes (before):  {1e3 * t3:6.3f} ms")
-    print(f"  ratio 3 / 2 passes:          {t3 / t2:6.2f}")
-    print(f"  largest relative difference: {error:.1e}")
-    print(f"controller tick:               {1e3 * tick:6.3f} ms")
-    print(f"  two arms at 500 Hz:          {1e3 * tick:6.2f} s per sim. s")
+    for name, t in ticks.items():
+        print(
+            f"  two arms at 500 Hz, {name:8s}:     {1e3 * t:8.2f} s per sim. s"
+        )
 
 
 if __name__ == "__main__":

@@ -46,39 +46,38 @@ stability proof (eq. 31-32) needs with w = S_q. The tests build the
 Christoffel C independently from finite differences of M and check both
 facts.
 
-Computation. The linear dependence is exact, so Y_r is the gradient of the
-generalized forces with respect to theta, whatever value theta has. The
-regressor keeps a ``MultibodyPlant_[AutoDiffXd]`` (``ToAutoDiffXd``) whose
-bodies' spatial inertias are set once, in its context, from parameters
-carrying unit derivatives. One evaluation is then
+Computation. The rigid columns come from a recursive Newton-Euler
+regressor in NumPy (``newton_euler_regressor``): the chain is read from
+the plant once, and one evaluation is
 
-    Y_rigid = d/dtheta [ ID(q, (qdot + qdot_r) / 2, qddot_r)
-                         - c(q, (qdot - qdot_r) / 2) - tau_g(q) ]
+    Y_rigid = Y_ID(q, (qdot + qdot_r) / 2, qddot_r, with gravity)
+              - Y_ID(q, (qdot - qdot_r) / 2, 0, no gravity),
 
-with Drake's ``CalcInverseDynamics`` (ID = M a + c(v), gravity excluded),
-``CalcBiasTerm`` and ``CalcGravityGeneralizedForces`` (g = -tau_g). The
-friction and rotor columns are ``diag(qdot_r)`` and ``diag(qddot_r)``.
-Terms that do not depend on theta (e.g. the nominal plant's own reflected
-inertia inside ID) have no derivatives and drop out.
+where Y_ID theta = M qddot + c(q, qdot) (+ g) is inverse dynamics, the
+first pass giving M qddot_r + c((qdot + qdot_r) / 2) + g and the second
+c((qdot - qdot_r) / 2). The friction and rotor columns are ``diag(qdot_r)``
+and ``diag(qddot_r)``. ``regressor_autodiff.AutoDiffArmRegressor``
+computes the same matrix as a gradient of Drake's own AutoDiffXd dynamics;
+it is the reference of the tests and the benchmark.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
     ModelInstanceIndex,
-    MultibodyForces_,
     RigidBody,
     SpatialInertia,
-    SpatialInertia_,
     UnitInertia,
-    UnitInertia_,
 )
 from pydrake.systems.framework import Context
 
-PARAMETERS_PER_BODY = 10
+from push_servo.control.newton_euler_regressor import (
+    PARAMETERS_PER_BODY,
+    NewtonEulerRegressor,
+)
+
 BODY_PARAMETER_NAMES = (
     "m",
     "mcx",
@@ -318,22 +317,17 @@ def _inertia_matrix(p6) -> np.ndarray:
     return np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
 
 
-def _to_autodiff(x: np.ndarray) -> np.ndarray:
-    """Float vector -> AutoDiffXd vector without derivatives."""
-    return np.array([AutoDiffXd(float(xi)) for xi in x], dtype=object)
-
-
 class ArmRegressor:
     """Evaluates Y_r(q, qdot, qdot_r, qddot_r) of P2 eq. (17).
 
     ``Y_r theta = M(q) qddot_r + C(q, qdot) qdot_r + g(q) + B qdot_r`` with
     the Christoffel C (see the module docstring), rows in the order of the
-    model instance's velocities and columns in theta's ordering.
+    model instance's velocities and columns in theta's ordering. The rigid
+    columns come from ``NewtonEulerRegressor``.
 
-    The plant is only used for its kinematics (its inertial parameters do
-    not change Y_r). Arguments q, v of the methods are the model
-    instance's positions and velocities; other model instances stay at
-    their default state with zero velocity.
+    The plant is only used for its kinematics and gravity (its inertial
+    parameters do not change Y_r). Arguments q, v of the methods are the
+    model instance's positions and velocities.
     """
 
     def __init__(
@@ -345,10 +339,14 @@ class ArmRegressor:
     ):
         """
         Args:
-            plant: a finalized ``MultibodyPlant`` (double); it is copied to
-                AutoDiffXd and not referenced afterwards.
+            plant: a finalized ``MultibodyPlant`` (double); its chain is
+                read once and it is not referenced afterwards.
             model_instance: the arm; its joints must be single-dof.
             bodies: the bodies of theta; default ``regressor_bodies``.
+
+        Raises:
+            ValueError: a joint other than the arm's revolute joints and
+                welds moves one of the bodies.
         """
         if bodies is None:
             bodies = regressor_bodies(
@@ -362,37 +360,9 @@ class ArmRegressor:
         if plant.num_positions(model_instance) != self._n:
             raise ValueError("the arm must have one position per velocity")
         self._num_rigid = PARAMETERS_PER_BODY * len(bodies)
-        self._v_indices = np.array(
-            [j.velocity_start() for j in joints], dtype=int
+        self._newton_euler = NewtonEulerRegressor(
+            plant=plant, joints=joints, bodies=bodies
         )
-        self._ad_plant = plant.ToAutoDiffXd()
-        self._ad_context = self._ad_plant.CreateDefaultContext()
-        double_context = plant.CreateDefaultContext()
-        num_derivatives = self._num_rigid
-        for k, body in enumerate(bodies):
-            values = _body_parameters(
-                body.CalcSpatialInertiaInBodyFrame(double_context)
-            )
-            if values[0] <= 0.0:
-                # A massless body: any valid value works, the result is
-                # the same (linearity); use a unit point mass at Bo.
-                values = [1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
-            ad = []
-            for i, value in enumerate(values):
-                derivatives = np.zeros(num_derivatives)
-                derivatives[PARAMETERS_PER_BODY * k + i] = 1.0
-                ad.append(AutoDiffXd(value, derivatives))
-            mass = ad[0]
-            p_BoBcm_B = np.array([h / mass for h in ad[1:4]], dtype=object)
-            G_BBo_B = UnitInertia_[AutoDiffXd](*[i / mass for i in ad[4:10]])
-            M_BBo_B = SpatialInertia_[AutoDiffXd](
-                mass, p_BoBcm_B, G_BBo_B, skip_validity_check=True
-            )
-            self._ad_plant.get_body(body.index()).SetSpatialInertiaInBodyFrame(
-                self._ad_context, M_BBo_B
-            )
-        self._forces = MultibodyForces_[AutoDiffXd](self._ad_plant)
-        self._nv = self._ad_plant.num_velocities()
 
     @property
     def num_joints(self) -> int:
@@ -417,16 +387,9 @@ class ArmRegressor:
         names += [f"{j}/I_r" for j in self._joint_names]
         return names
 
-    def _gradient(self, tau) -> np.ndarray:
-        grad = ExtractGradient(tau)
-        if grad.shape[1] == 0:  # no entry depends on theta
-            return np.zeros((self._n, self._num_rigid))
-        return grad[self._v_indices]
-
-    def _full_v(self, v_instance):
-        v = np.zeros(self._nv)
-        v[self._v_indices] = v_instance
-        return v
+    def _rigid_columns(self, *, q, v, v_r, vdot_r, out) -> None:
+        """Writes the rigid columns of Y_r (n x 10 num_bodies) into out."""
+        self._newton_euler.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=out)
 
     def calc(
         self,
@@ -437,32 +400,10 @@ class ArmRegressor:
         vdot_r: np.ndarray,
     ) -> np.ndarray:
         """Returns Y_r(q, qdot=v, qdot_r=v_r, qddot_r=vdot_r), n x m."""
-        plant = self._ad_plant
-        context = self._ad_context
-        v = np.asarray(v, dtype=float)
-        v_r = np.asarray(v_r, dtype=float)
-        vdot_r = np.asarray(vdot_r, dtype=float)
-        plant.SetPositions(context, self._instance, _to_autodiff(q))
-        plant.SetVelocities(
-            context, self._instance, _to_autodiff(0.5 * (v + v_r))
-        )
-        # One pass gives M vdot_r + c((v + v_r) / 2) - tau_g: gravity (and
-        # any other force element, whose parameter-free part drops out of
-        # the gradient) enters as an applied force of inverse dynamics.
-        forces = self._forces
-        forces.SetZero()
-        plant.CalcForceElementsContribution(context, forces)
-        tau_id = plant.CalcInverseDynamics(
-            context, _to_autodiff(self._full_v(vdot_r)), forces
-        )
-        plant.SetVelocities(
-            context, self._instance, _to_autodiff(0.5 * (v - v_r))
-        )
-        c_minus = plant.CalcBiasTerm(context)
-        Y = np.empty((self._n, self.num_parameters))
-        Y[:, : self._num_rigid] = self._gradient(tau_id) - self._gradient(
-            c_minus
-        )
-        Y[:, self._num_rigid : self._num_rigid + self._n] = np.diag(v_r)
-        Y[:, self._num_rigid + self._n :] = np.diag(vdot_r)
+        n, rigid = self._n, self._num_rigid
+        Y = np.zeros((n, rigid + 2 * n))
+        self._rigid_columns(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=Y[:, :rigid])
+        diagonal = np.arange(n)
+        Y[diagonal, rigid + diagonal] = v_r
+        Y[diagonal, rigid + n + diagonal] = vdot_r
         return Y

@@ -363,6 +363,9 @@ class ArmRegressor:
         self._newton_euler = NewtonEulerRegressor(
             plant=plant, joints=joints, bodies=bodies
         )
+        self._rows = np.arange(self._n)
+        self._friction_columns = self._num_rigid + self._rows
+        self._rotor_columns = self._num_rigid + self._n + self._rows
 
     @property
     def num_joints(self) -> int:
@@ -403,7 +406,7 @@ class ArmRegressor:
         n, rigid = self._n, self._num_rigid
         Y = np.zeros((n, rigid + 2 * n))
         self._rigid_columns(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=Y[:, :rigid])
-        diagonal = np.arange(n)
-        Y[diagonal, rigid + diagonal] = v_r
-        Y[diagonal, rigid + n + diagonal] = vdot_r
+        rows = self._rows
+        Y[rows, self._friction_columns] = v_r
+        Y[rows, self._rotor_columns] = vdot_r
         return Y

@@ -42,8 +42,9 @@ the sums over the joints j carrying k and the joints i carrying joint j's
 child (S_i x S_j qdot_i qdot_j is the derivative of S_j). The body
 regressor is a fixed linear map ``K`` (24 x 60) of the features [wdot, a',
 w (x) [w; v]], and the torque rows are ``Z[k]^T`` times it. The position-
-dependent part (the bodies' poses, by pointer jumping along the parents:
-log2(depth) batched 4x4 products; S; and X_k applied to the columns
+dependent part (the X_k, each joint's X_{C <- P}(q) being linear in
+(1, sin q, 1 - cos q), composed by pointer jumping along the parents in
+log2(depth) batched 6x6 products; S; and X_k applied to the columns
 [S_i x S_j | S_j | [0; -g]]) is computed once per q and cached; the two
 polarization passes share it and enter the rest, a few small matrix
 products, through ``sum_p sign_p qdot_p qdot_p^T``.
@@ -87,8 +88,7 @@ def _motion_levi_civita() -> np.ndarray:
 
 # crm(s) = (s @ _CRM).reshape(6, 6), the matrix of s x (.).
 _CRM = _motion_levi_civita().reshape(6, 6, 6).transpose(0, 2, 1).reshape(6, 36)
-# [w]x = (w @ _SKEW).reshape(3, 3): [w]x[r, c] = sum_i w_i E[3 i + c, r].
-_SKEW = _CROSS.reshape(3, 3, 3).transpose(0, 2, 1).reshape(3, 9)
+_SWAP = np.array([3, 4, 5, 0, 1, 2])
 _HALF_SUM_DIFFERENCE = np.array([[0.5, 0.5], [0.5, -0.5]])
 _PLUS_MINUS = np.array([1.0, -1.0])
 # (1, sin q, 1 - cos q) = _OFFSET + _SCALE * sin(q + _PHASE).
@@ -104,10 +104,16 @@ def _skew(w: np.ndarray) -> np.ndarray:
     )
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b along the last axis (broadcast), as one product."""
-    outer = a[..., :, None] * b[..., None, :]
-    return np.dot(outer.reshape(*outer.shape[:-2], 9), _CROSS)
+def _motion_transform(X_AB: np.ndarray) -> np.ndarray:
+    """The 6x6 motion transform X_{B <- A} = [R^T, 0; -R^T [p]x, R^T] of
+    the pose X_AB = (R, p) (4x4): spatial velocities [w; v] about Ao in A
+    to about Bo in B."""
+    Rt = X_AB[:3, :3].T
+    X = np.zeros((6, 6))
+    X[:3, :3] = Rt
+    X[3:, 3:] = Rt
+    X[3:, :3] = -Rt @ _skew(X_AB[:3, 3])
+    return X
 
 
 def body_regressor(
@@ -270,37 +276,45 @@ class NewtonEulerRegressor:
         child = np.empty(n, dtype=int)
         child[joint_of[joint_of >= 0]] = np.flatnonzero(joint_of >= 0)
         self._n, self._nb = n, nb
-        # X_PC(q) = X_PF (I + sin q [u]x + (1 - cos q) [u]x^2) X_MC, as
-        # coefficients (1, sin q, 1 - cos q) of three fixed matrices (a
-        # weld: X_PC, 0, 0); one more slot, the world, holds I.
-        U = np.zeros((nb, 4, 4))
-        U[:, :3, :3] = [_skew(u) for u in axis]
-        basis = np.zeros((nb + 1, 3, 4, 4))
-        basis[:nb, 0] = local @ X_MC
-        basis[:nb, 1] = local @ U @ X_MC
-        basis[:nb, 2] = local @ U @ U @ X_MC
-        weld = np.flatnonzero(joint_of < 0)
-        basis[weld] = 0.0
-        basis[weld, 0] = local[weld]
-        basis[nb, 0] = np.eye(4)
-        self._local_basis = basis.reshape(nb + 1, 3, 16)
+        # X_k = X_{C <- W}, the motion transform from the world origin to
+        # (Bo, B) of body k: X_{C <- P}(q) = X_{C <- M} X_{M <- F}(q)
+        # X_{F <- P}, with X_{M <- F} = diag(R_FM^T, R_FM^T) and R_FM^T =
+        # I - sin q [u]x + (1 - cos q) [u]x^2: three fixed matrices with
+        # coefficients (1, sin q, 1 - cos q) (a weld: X_{C <- P}, 0, 0);
+        # one more slot, the world, holds I.
+        basis = np.zeros((nb + 1, 3, 6, 6))
+        for k in range(nb):
+            if joint_of[k] < 0:
+                basis[k, 0] = _motion_transform(local[k])
+                continue
+            U = _skew(axis[k])
+            for i, R in enumerate((np.eye(3), -U, U @ U)):
+                basis[k, i] = (
+                    _motion_transform(X_MC[k])
+                    @ np.kron(np.eye(2), R)
+                    @ _motion_transform(local[k])
+                )
+        basis[nb, 0] = np.eye(6)
+        self._local_basis = basis.reshape(nb + 1, 3, 36)
         self._q_index = np.append(np.maximum(joint_of, 0), 0)
-        # Pointer jumping: X[k] = X[a[k]] @ X[k] for a = parent, then
-        # a = a[a], ..., turns each X_PC into X_WC in log2(depth) steps.
+        # Pointer jumping: X[k] = X[k] @ X[a[k]] for a = parent, then
+        # a = a[a], ..., turns each X_{C <- P} into X_{C <- W} in
+        # log2(depth) steps.
         ancestor = np.append(parent, nb)
         self._jumps = []
         while np.any(ancestor != nb):
             self._jumps.append(ancestor)
             ancestor = ancestor[ancestor]
-        # Joint j's axis (homogeneous direction) and a point on it
-        # (homogeneous point), in its child's frame C.
+        # Joint j's screw in its child C about Bo_C, [a; o x a] (axis a,
+        # o the origin of M), halves swapped: X_{W <- C} = P X_C^T P
+        # with P swapping the halves.
         X_CM = np.linalg.inv(X_MC[child])
+        a_C = np.einsum("jab,jb->ja", X_CM[:, :3, :3], axis[child])
+        o_C = X_CM[:, :3, 3]
         self._child = child
-        self._axis_point_C = np.zeros((n, 4, 2))
-        self._axis_point_C[:, :3, 0] = np.einsum(
-            "jab,jb->ja", X_CM[:, :3, :3], axis[child]
-        )
-        self._axis_point_C[:, :, 1] = X_CM[:, :, 3]
+        self._screw_C_swapped = np.concatenate(
+            (np.cross(o_C, a_C), a_C), axis=1
+        )[:, :, None]
         # Mask of the columns seen by body k: S_i x S_j needs joint j
         # carrying k and joint i carrying j's child (i = j gives zero);
         # S_j needs j carrying k; gravity always.
@@ -332,30 +346,25 @@ class NewtonEulerRegressor:
         n, nb = self._n, self._nb
         angle = q[self._q_index]
         coefficients = _OFFSET + _SCALE * np.sin(angle[:, None] + _PHASE)
-        X_W = np.matmul(coefficients[:, None, :], self._local_basis)
-        X_W = X_W.reshape(nb + 1, 4, 4)
+        X = np.matmul(coefficients[:, None, :], self._local_basis)
+        X = X.reshape(nb + 1, 6, 6)
         for ancestor in self._jumps:
-            X_W = np.matmul(X_W[ancestor], X_W)
-        # Joint screws about the world origin, S_j = [h; o x h], and the
-        # products S_i x S_j = crm(S_i) S_j.
-        H = np.matmul(X_W[self._child], self._axis_point_C)
-        h, o = H[:, :3, 0], H[:, :3, 1]
-        S = np.concatenate((h, _cross(o, h)), axis=1)
+            X = np.matmul(X, X[ancestor])
+        X = X[:nb]
+        # Joint screws about the world origin, S_j = X_{W <- C} S_j^C,
+        # and the products S_i x S_j = crm(S_i) S_j.
+        S_swapped = np.matmul(
+            X[self._child].transpose(0, 2, 1), self._screw_C_swapped
+        )
+        S = S_swapped[:, _SWAP, 0]
         C = np.matmul(np.dot(S, _CRM).reshape(n, 6, 6), S.T)
-        # Columns [S_i x S_j | S_j | [0; -g]], about the world origin.
+        # Columns [S_i x S_j | S_j | [0; -g]], about the world origin,
+        # seen by each body (masked: T, Z and the gravity acceleration of
+        # the docstring).
         columns = np.concatenate(
             (C.transpose(1, 0, 2).reshape(6, n * n), S.T, self._minus_g),
             axis=1,
         )
-        # X_k = [R^T, 0; -R^T [p]x, R^T], the motion transform from the
-        # world origin to (Bo, B) of body k; the columns seen by each body
-        # (masked: T, Z and the gravity acceleration of the docstring).
-        Rt = X_W[:nb, :3, :3].transpose(0, 2, 1)
-        minus_p_skew = np.dot(X_W[:nb, :3, 3], -_SKEW).reshape(nb, 3, 3)
-        X = np.zeros((nb, 6, 6))
-        X[:, :3, :3] = Rt
-        X[:, 3:, 3:] = Rt
-        X[:, 3:, :3] = np.matmul(Rt, minus_p_skew)
         seen = np.matmul(X, columns)
         seen *= self._mask
         self._accel = seen.reshape(6 * nb, -1)

@@ -16,8 +16,10 @@ the position-dependent kinematics never hits):
   with each regressor.
 
 Each figure is the median over ``--blocks`` blocks of ``--repeats`` calls
-(a quarter of them for the ticks). The controllers run at 500 Hz on two
-arms, so 1 ms per tick is 1 s of wall time per simulated second.
+(a quarter of them for the ticks), the implementations' blocks
+interleaved, as wall time and as this process's CPU time. The
+controllers run at 500 Hz on two arms, so 1 ms per tick is 1 s of wall
+time per simulated second.
 """
 
 import argparse
@@ -34,16 +36,25 @@ from push_servo.scene.builder import MakeArmControlPlant
 from push_servo.scene.scenario import ArmConfig
 
 
-def _median_time(fn, *, repeats, blocks):
-    """Median over blocks of the mean time of one call [s]."""
-    fn(0)
-    times = []
+def _median_times(fns, *, repeats, blocks):
+    """Median over blocks of the mean wall and CPU time of one call [s]
+    of each of ``fns`` (name -> fn(i)), their blocks interleaved so that
+    a busy machine weighs on all alike (the CPU time of this process
+    leaves out the time other processes take from it)."""
+    times = {name: ([], []) for name in fns}
+    for fn in fns.values():
+        fn(0)
     for _ in range(blocks):
-        start = time.perf_counter()
-        for i in range(repeats):
-            fn(i)
-        times.append((time.perf_counter() - start) / repeats)
-    return float(np.median(times))
+        for name, fn in fns.items():
+            start, start_cpu = time.perf_counter(), time.process_time()
+            for i in range(repeats):
+                fn(i)
+            times[name][0].append((time.perf_counter() - start) / repeats)
+            times[name][1].append((time.process_time() - start_cpu) / repeats)
+    return {
+        name: (float(np.median(wall)), float(np.median(cpu)))
+        for name, (wall, cpu) in times.items()
+    }
 
 
 def _controller(plant, instance, regressor, rng):
@@ -90,12 +101,20 @@ def main() -> None:
 
         return fn
 
-    timing = dict(repeats=args.repeats, blocks=args.blocks)
-    t_numpy = _median_time(calc(numpy_reg), **timing)
-    t_numpy_same_q = _median_time(calc(numpy_reg, same_q=True), **timing)
-    t_autodiff = _median_time(calc(autodiff_reg), **timing)
+    calcs = _median_times(
+        {
+            "numpy": calc(numpy_reg),
+            "numpy_same_q": calc(numpy_reg, same_q=True),
+            "autodiff": calc(autodiff_reg),
+        },
+        repeats=args.repeats,
+        blocks=args.blocks,
+    )
+    t_numpy, t_numpy_same_q, t_autodiff = (
+        calcs[k] for k in ("numpy", "numpy_same_q", "autodiff")
+    )
 
-    ticks = {}
+    tick_fns = {}
     for name, regressor in (("numpy", numpy_reg), ("autodiff", autodiff_reg)):
         dut, context = _controller(plant, instance, regressor, rng)
         port = dut.GetInputPort("arm_state")
@@ -106,24 +125,32 @@ def main() -> None:
             port.FixValue(context, np.concatenate([q, v]))
             dut._update(context, state)
 
-        ticks[name] = _median_time(
-            tick, repeats=max(1, args.repeats // 4), blocks=args.blocks
-        )
+        tick_fns[name] = tick
+    ticks = _median_times(
+        tick_fns, repeats=max(1, args.repeats // 4), blocks=args.blocks
+    )
 
     print(f"plant: iiwa14 + tool, {numpy_reg.num_parameters} parameters")
-    print(f"regressor calc, NumPy Newton-Euler: {1e6 * t_numpy:8.1f} us")
-    print(f"  same q (kinematics cached):       {1e6 * t_numpy_same_q:8.1f} us")
-    print(f"regressor calc, AutoDiff reference: {1e6 * t_autodiff:8.1f} us")
-    print(f"  ratio AutoDiff / NumPy:           {t_autodiff / t_numpy:8.1f}")
-    print(f"  largest relative difference:      {error:8.1e}")
-    print(f"controller tick, NumPy:             {1e6 * ticks['numpy']:8.1f} us")
+    print("                                       wall [us]   CPU [us]")
+    rows = [
+        ("regressor calc, NumPy Newton-Euler", t_numpy),
+        ("  same q (kinematics cached)", t_numpy_same_q),
+        ("regressor calc, AutoDiff reference", t_autodiff),
+        ("controller tick, NumPy", ticks["numpy"]),
+        ("controller tick, AutoDiff", ticks["autodiff"]),
+    ]
+    for label, (wall, cpu) in rows:
+        print(f"{label:36s} {1e6 * wall:10.1f} {1e6 * cpu:10.1f}")
+    calc_ratio = np.divide(t_autodiff, t_numpy)
+    tick_ratio = np.divide(ticks["autodiff"], ticks["numpy"])
     print(
-        f"controller tick, AutoDiff:          {1e6 * ticks['autodiff']:8.1f} us"
+        f"ratio AutoDiff / NumPy: calc {calc_ratio[0]:.1f} "
+        f"(CPU {calc_ratio[1]:.1f}), tick {tick_ratio[0]:.2f} "
+        f"(CPU {tick_ratio[1]:.2f})"
     )
-    for name, t in ticks.items():
-        print(
-            f"  two arms at 500 Hz, {name:8s}:     {1e3 * t:8.2f} s per sim. s"
-        )
+    print(f"largest relative difference of Y_r: {error:.1e}")
+    for name, (wall, _) in ticks.items():
+        print(f"two arms at 500 Hz, {name}: {1e3 * wall:.2f} s per sim. s")
 
 
 if __name__ == "__main__":

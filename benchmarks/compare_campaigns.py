@@ -8,6 +8,10 @@ digit. The simulation is deterministic, so a change that keeps behaviour
 gives identical figures. ``docs/campaign/episodes_270174e`` holds the
 seeded campaign (seeds 1-20, shipped defaults) at commit 270174e, before
 the supervisor redesign.
+
+``--every-field`` compares every field of each report but the wall times
+(e.g. the same campaign on ``--engine local`` and ``--engine ray``) and
+prints both campaigns' summed episode wall times.
 """
 
 import argparse
@@ -32,8 +36,11 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("before", type=Path)
     parser.add_argument("after", type=Path)
+    parser.add_argument("--every-field", action="store_true")
     args = parser.parse_args()
     before, after = load(args.before), load(args.after)
+    if args.every_field:
+        return compare_every_field(before, after)
     print(
         "| seed | before | after | position (mm) before / after "
         "| yaw (deg) before / after |"
@@ -55,6 +62,30 @@ def main() -> int:
     if missing:
         print(f"in one directory only: seeds {missing}")
     return 0 if same == both else 1
+
+
+VOLATILE = {"wall_time_s", "realtime_factor", "episode_wall_time_s"}
+
+
+def compare_every_field(before: dict, after: dict) -> int:
+    """Exit status 0 iff every seed's reports agree in every field but
+    the wall times."""
+    seeds = sorted(set(before) & set(after))
+    differ = [
+        s
+        for s in seeds
+        if {k: v for k, v in before[s].items() if k not in VOLATILE}
+        != {k: v for k, v in after[s].items() if k not in VOLATILE}
+    ]
+    for name, runs in (("first", before), ("second", after)):
+        wall = sum(runs[s].get("episode_wall_time_s", 0.0) for s in seeds)
+        print(f"{name}: {len(seeds)} episodes, {wall:.1f} s of episode wall")
+    print(
+        f"identical in every field but the wall times: "
+        f"{len(seeds) - len(differ)} of {len(seeds)}"
+        + (f" (differ: {differ})" if differ else "")
+    )
+    return 0 if not differ else 1
 
 
 if __name__ == "__main__":

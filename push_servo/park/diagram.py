@@ -135,16 +135,17 @@ def BuildParkDiagram(
     if len(scenario.arms) != 2 or not scenario.box.enabled:
         raise ValueError("the park scenario needs two arms and the box")
     rng = np.random.default_rng(scenario.seed)
+    nominal = make_nominal_models(scenario=scenario, rng=rng)
     projected = scenario.perception.mode == "projected"
     target_image = None
     if projected:
         target = project_target(scenario=scenario)
     else:
+        # Detected as the controller would: with its nominal box size.
         target_image = render_target_image(scenario=scenario)
         target = target_from_image(
-            target_image=target_image, box_size=scenario.box.size[:2]
+            target_image=target_image, box_size=nominal.box_size
         )
-    nominal = make_nominal_models(scenario=scenario, rng=rng)
     builder = DiagramBuilder()
     scene = AddScene(
         builder=builder,

@@ -1,6 +1,7 @@
 """The cost of one adaptive torque controller tick, and of its regressor.
 
     python benchmarks/bench_controller.py [--repeats 2000] [--blocks 7]
+        [--revisions REV [REV ...]] [--ticks-only]
 
 Times, in one run, on one arm of the controllers' own plant (the iiwa14
 with its tool, ``MakeArmControlPlant``, 94 parameters), each at a new
@@ -13,7 +14,12 @@ the position-dependent kinematics never hits):
   dynamics and bias term), with the largest difference between the two;
 - one discrete update of ``AdaptiveVisualTorqueController`` with its inputs
   fixed (regressor, Jacobians, task-priority reference, adaptation law),
-  with each regressor.
+  with each regressor;
+- with ``--revisions``, the same tick (NumPy regressor) of the
+  controller as of each git revision given and of the working tree, in
+  interleaved blocks too (``revisions.load_revision``), to measure what
+  each commit bought in one run; ``--ticks-only`` leaves out the
+  regressor and AutoDiff rows.
 
 Each figure is the median over ``--blocks`` blocks of ``--repeats`` calls
 (a quarter of them for the ticks), the implementations' blocks
@@ -26,6 +32,7 @@ import argparse
 import time
 
 import numpy as np
+from revisions import load_revision, short_name
 
 from push_servo.control.adaptive_controller import (
     AdaptiveVisualTorqueController,
@@ -57,10 +64,13 @@ def _median_times(fns, *, repeats, blocks):
     }
 
 
-def _controller(plant, instance, regressor, rng):
-    """A controller with its inputs fixed, its regressor replaced."""
-    dut = AdaptiveVisualTorqueController(plant=plant, model_instance=instance)
-    dut._regressor = regressor  # benchmark only: the reference in the loop
+def _controller(plant, instance, regressor, rng, cls=None):
+    """A controller (of class ``cls``, default the working tree's) with
+    its inputs fixed, its regressor replaced unless None."""
+    cls = AdaptiveVisualTorqueController if cls is None else cls
+    dut = cls(plant=plant, model_instance=instance)
+    if regressor is not None:
+        dut._regressor = regressor  # benchmark only: the reference
     context = dut.CreateDefaultContext()
     dut.GetInputPort("X_s").FixValue(context, [320.0, 240.0, 100.0])
     dut.GetInputPort("X_s_valid").FixValue(context, [1.0])
@@ -72,11 +82,52 @@ def _controller(plant, instance, regressor, rng):
     return dut, context
 
 
+def _tick_fn(dut, context, states):
+    """fn(i): one discrete update of ``dut`` at the i-th state."""
+    port = dut.GetInputPort("arm_state")
+    state = context.get_discrete_state().Clone()
+
+    def tick(i):
+        q, v = states[i % len(states), :2]
+        port.FixValue(context, np.concatenate([q, v]))
+        dut._update(context, state)
+
+    return tick
+
+
+def _revision_ticks(args) -> dict:
+    """The tick of each of ``args.revisions`` and of the working tree."""
+    config = ArmConfig()
+    plant = MakeArmControlPlant(arm_config=config)
+    instance = plant.GetModelInstanceByName(config.name)
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-1.5, 1.5, size=(64, 4, 7))
+    fns = {}
+    for revision in [*args.revisions, None]:
+        cls = load_revision(revision).AdaptiveVisualTorqueController
+        dut, context = _controller(
+            plant, instance, None, np.random.default_rng(1), cls=cls
+        )
+        fns[short_name(revision)] = _tick_fn(dut, context, states)
+    ticks = _median_times(
+        fns, repeats=max(1, args.repeats // 4), blocks=args.blocks
+    )
+    print("controller tick by revision            wall [us]   CPU [us]")
+    for name, (wall, cpu) in ticks.items():
+        print(f"{name[:60]:60s} {1e6 * wall:8.1f} {1e6 * cpu:8.1f}")
+    return ticks
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2000)
     parser.add_argument("--blocks", type=int, default=7)
+    parser.add_argument("--revisions", nargs="+", default=[])
+    parser.add_argument("--ticks-only", action="store_true")
     args = parser.parse_args()
+    if args.ticks_only:
+        _revision_ticks(args)
+        return
     config = ArmConfig()
     plant = MakeArmControlPlant(arm_config=config)
     instance = plant.GetModelInstanceByName(config.name)
@@ -117,15 +168,7 @@ def main() -> None:
     tick_fns = {}
     for name, regressor in (("numpy", numpy_reg), ("autodiff", autodiff_reg)):
         dut, context = _controller(plant, instance, regressor, rng)
-        port = dut.GetInputPort("arm_state")
-        state = context.get_discrete_state().Clone()
-
-        def tick(i, dut=dut, context=context, port=port, state=state):
-            q, v = states[i % len(states), :2]
-            port.FixValue(context, np.concatenate([q, v]))
-            dut._update(context, state)
-
-        tick_fns[name] = tick
+        tick_fns[name] = _tick_fn(dut, context, states)
     ticks = _median_times(
         tick_fns, repeats=max(1, args.repeats // 4), blocks=args.blocks
     )
@@ -151,6 +194,8 @@ def main() -> None:
     print(f"largest relative difference of Y_r: {error:.1e}")
     for name, (wall, _) in ticks.items():
         print(f"two arms at 500 Hz, {name}: {1e3 * wall:.2f} s per sim. s")
+    if args.revisions:
+        _revision_ticks(args)
 
 
 if __name__ == "__main__":

@@ -100,6 +100,14 @@ class AdaptiveGains:
     """Damping of J^# [m/rad] at a singularity."""
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors: ``np.cross``'s products and differences,
+    in its order (so the same to the bit), without its per-call cost."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def visual_state_estimate(
     *,
     X_s: np.ndarray,
@@ -258,7 +266,7 @@ def redundant_joint_reference(
     qdot_1 = J_pinv @ v_task
     xy_F = R_WF[:, :2].T
     J_a = xy_F @ J_w
-    w_a = xy_F @ (gains.K_axis * np.cross(R_WF[:, 2], z_des_W))
+    w_a = xy_F @ (gains.K_axis * cross3(R_WF[:, 2], z_des_W))
     J_aN = J_a @ N
     J_aN_pinv, _ = damped_pseudo_inverse(
         J=J_aN,

@@ -43,6 +43,7 @@ when the ``X_s`` input changes.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -172,16 +173,74 @@ def damped_pseudo_inverse(
     ``J^# = V diag(s / (s^2 + lambda^2)) U^T`` with ``lambda^2 =
     max_damping^2 (1 - (s_min / threshold)^2)`` when ``s_min < threshold``
     and 0 otherwise, so J^# is the exact pseudo-inverse away from
-    singularities; the projector is ``I - J^# J``.
+    singularities; the projector is ``I - J^# J``. Computed, without an
+    SVD, as ``J^# = J^T (J J^T + lambda^2 I)^-1`` (``damped_inverse``).
     """
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    s_min = s[-1]
-    lam2 = 0.0
-    if s_min < threshold:
-        lam2 = max_damping**2 * (1.0 - (s_min / threshold) ** 2)
-    J_pinv = (Vt.T * (s / (s**2 + lam2))) @ U.T
+    J_pinv = damped_inverse(J=J, threshold=threshold, max_damping=max_damping)
     N = np.eye(J.shape[1]) - J_pinv @ J
     return J_pinv, N
+
+
+def damped_inverse(
+    *, J: np.ndarray, threshold: float, max_damping: float
+) -> np.ndarray:
+    """J^# of ``damped_pseudo_inverse`` (m x n J, m <= n), without the
+    projector.
+
+    With the SVD J = U diag(s) V^T, the normal matrix is ``A = J J^T = U
+    diag(s^2) U^T``, so ``V diag(s / (s^2 + lambda^2)) U^T = J^T U
+    diag(1 / (s^2 + lambda^2)) U^T = J^T (A + lambda^2 I)^-1``: the same
+    J^#, with s_min^2 the smallest eigenvalue of the m x m A. For m = 2
+    and 3 (the tool point and the axis task) A's eigenvalue and inverse
+    are closed forms; the 3 x 3 one first tries the lower bound ``det(A)
+    / (sum of A's principal 2 x 2 minors) <= s_min^2``, and asks LAPACK
+    for s_min^2 only when that bound is below threshold^2.
+    """
+    A = J @ J.T
+    m = A.shape[0]
+    threshold2 = threshold * threshold
+    if m == 3:
+        (a, b, c), (_, d, e), (_, _, f) = A.tolist()
+        # Cofactors of the symmetric [[a, b, c], [b, d, e], [c, e, f]].
+        df_e2, ce_bf, be_cd = d * f - e * e, c * e - b * f, b * e - c * d
+        det = a * df_e2 + b * ce_bf + c * be_cd
+        minors = df_e2 + (a * f - c * c) + (a * d - b * b)
+        if minors > 0.0 and det >= threshold2 * minors:
+            lam2 = 0.0
+        else:
+            s2_min = max(float(np.linalg.eigvalsh(A)[0]), 0.0)
+            lam2 = _damping(s2_min, threshold2, max_damping)
+        if lam2 > 0.0:
+            a, d, f = a + lam2, d + lam2, f + lam2
+            df_e2, ce_bf, be_cd = d * f - e * e, c * e - b * f, b * e - c * d
+            det = a * df_e2 + b * ce_bf + c * be_cd
+        inverse = np.array(
+            [
+                [df_e2, ce_bf, be_cd],
+                [ce_bf, a * f - c * c, b * c - a * e],
+                [be_cd, b * c - a * e, a * d - b * b],
+            ]
+        )
+        return J.T @ (inverse / det)
+    if m == 2:
+        (a, b), (_, c) = A.tolist()
+        det = a * c - b * b
+        s2_max = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)
+        s2_min = max(det / s2_max, 0.0) if s2_max > 0.0 else 0.0
+        lam2 = _damping(s2_min, threshold2, max_damping)
+        a, c = a + lam2, c + lam2
+        inverse = np.array([[c, -b], [-b, a]]) / (a * c - b * b)
+        return J.T @ inverse
+    s2_min = max(float(np.linalg.eigvalsh(A)[0]), 0.0)
+    lam2 = _damping(s2_min, threshold2, max_damping)
+    return np.linalg.solve(A + lam2 * np.eye(m), J).T
+
+
+def _damping(s2_min: float, threshold2: float, max_damping: float) -> float:
+    """lambda^2 of ``damped_pseudo_inverse`` from s_min^2."""
+    if s2_min < threshold2:
+        return max_damping**2 * (1.0 - s2_min / threshold2)
+    return 0.0
 
 
 def visual_sliding_reference(
@@ -268,7 +327,7 @@ def redundant_joint_reference(
     J_a = xy_F @ J_w
     w_a = xy_F @ (gains.K_axis * cross3(R_WF[:, 2], z_des_W))
     J_aN = J_a @ N
-    J_aN_pinv, _ = damped_pseudo_inverse(
+    J_aN_pinv = damped_inverse(
         J=J_aN,
         threshold=gains.singular_value_threshold,
         max_damping=gains.max_damping,

@@ -285,6 +285,39 @@ def test_damped_pseudo_inverse():
     assert np.linalg.norm(J_pinv, 2) <= 1.0 / (2 * 0.05) + 1e-9
 
 
+def _svd_damped_pseudo_inverse(J, threshold, max_damping):
+    """The SVD form of damped_pseudo_inverse's docstring (the code before
+    issue 13)."""
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    lam2 = 0.0
+    if s[-1] < threshold:
+        lam2 = max_damping**2 * (1.0 - (s[-1] / threshold) ** 2)
+    J_pinv = (Vt.T * (s / (s**2 + lam2))) @ U.T
+    return J_pinv, np.eye(J.shape[1]) - J_pinv @ J
+
+
+@pytest.mark.parametrize("rows", [1, 2, 3, 4])
+def test_damped_pseudo_inverse_is_the_svd_formula(rows):
+    """J^T (J J^T + lambda^2 I)^-1 is V diag(s / (s^2 + lambda^2)) U^T:
+    well conditioned, damped (s_min << threshold) and at the threshold,
+    to rounding amplified by the normal matrix's condition number."""
+    rng = np.random.default_rng(rows)
+    for trial in range(300):
+        U, s, Vt = np.linalg.svd(
+            0.5 * rng.standard_normal((rows, 7)), full_matrices=False
+        )
+        if trial % 3 == 1:
+            s[-1] = 10 ** rng.uniform(-6, -1.5)
+        elif trial % 3 == 2:
+            s[-1] = 0.05 * (1 + rng.uniform(-1e-3, 1e-3))
+        J = (U * s) @ Vt
+        J_pinv, N = damped_pseudo_inverse(J=J, threshold=0.05, max_damping=0.05)
+        expected_pinv, expected_N = _svd_damped_pseudo_inverse(J, 0.05, 0.05)
+        scale = np.abs(expected_pinv).max()
+        np.testing.assert_allclose(J_pinv, expected_pinv, atol=1e-11 * scale)
+        np.testing.assert_allclose(N, expected_N, atol=1e-11)
+
+
 def test_redundant_joint_reference(iiwa):
     """The task is met exactly; the axis task is met in its null space."""
     plant, instance = iiwa

@@ -147,6 +147,15 @@ class AdaptiveVisualTorqueController(LeafSystem):
         # Velocity columns of this arm in the full plant's v.
         joints = arm_joints(plant=plant, model_instance=model_instance)
         self._v_indices = np.array([j.velocity_start() for j in joints])
+        # None when the arm's columns are all of the plant's, in order.
+        self._v_columns = (
+            None
+            if np.array_equal(
+                self._v_indices, np.arange(plant.num_velocities())
+            )
+            else self._v_indices
+        )
+        self._q_key = None  # q of the positions in self._context
         column = {int(j.index()): i for i, j in enumerate(joints)}
 
         # Actuators in the order of the instance's actuation input port.
@@ -246,11 +255,18 @@ class AdaptiveVisualTorqueController(LeafSystem):
     # -- kinematics --------------------------------------------------------
 
     def _kinematics(self, q):
+        """(J, J_w, R_WF) at q: the translational Jacobian of T and the
+        angular one of F (this arm's columns), from one spatial Jacobian
+        (the same numbers as the two separate queries), and F's
+        orientation. The positions are set only when q changed."""
         plant = self._plant
         context = self._context
-        plant.SetPositions(context, self._instance, q)
+        key = q.tobytes()
+        if key != self._q_key:
+            plant.SetPositions(context, self._instance, q)
+            self._q_key = key
         W = plant.world_frame()
-        J_full = plant.CalcJacobianTranslationalVelocity(
+        J_V = plant.CalcJacobianSpatialVelocity(
             context,
             JacobianWrtVariable.kV,
             self._frame_F,
@@ -258,11 +274,10 @@ class AdaptiveVisualTorqueController(LeafSystem):
             W,
             W,
         )
-        Jw_full = plant.CalcJacobianAngularVelocity(
-            context, JacobianWrtVariable.kV, self._frame_F, W, W
-        )
+        if self._v_columns is not None:
+            J_V = J_V[:, self._v_columns]
         R_WF = self._frame_F.CalcRotationMatrixInWorld(context).matrix()
-        return J_full[:, self._v_indices], Jw_full[:, self._v_indices], R_WF
+        return J_V[3:], J_V[:3], R_WF
 
     # -- events ------------------------------------------------------------
 

@@ -179,6 +179,11 @@ class AdaptiveVisualTorqueController(LeafSystem):
         g = self._gains
         self._K_d = _diagonal(value=g.K_d, size=n, name="K_d")
         self._Gamma = _diagonal(value=g.Gamma, size=m, name="Gamma")
+        # Constant factors of eq. (26)-(27), formed once: -K_d and
+        # period * Gamma are the products the expressions formed per tick.
+        self._minus_K_d = -self._K_d
+        self._h_Gamma = self._period * self._Gamma
+        self._minus_tau_limit_v = -self._tau_limit_v
 
         if theta_hat_initial is None:
             theta_hat_initial = true_parameters(
@@ -311,8 +316,11 @@ class AdaptiveVisualTorqueController(LeafSystem):
         """P2 eq. (25)-(26) with saturation; returns (tau_v, Y_r, S_q)."""
         Y = self._regressor.calc(q=q, v=v, v_r=qdot_r, vdot_r=qddot_r)
         S_q = v - qdot_r
-        tau = -self._K_d * S_q + Y @ theta_hat
-        tau = np.clip(tau, -self._tau_limit_v, self._tau_limit_v)
+        tau = self._minus_K_d * S_q + Y @ theta_hat
+        # np.clip's result, without its per-call cost.
+        tau = np.minimum(
+            np.maximum(tau, self._minus_tau_limit_v), self._tau_limit_v
+        )
         return tau, Y, S_q
 
     def _update(self, context, discrete_state):
@@ -323,7 +331,8 @@ class AdaptiveVisualTorqueController(LeafSystem):
         q = x[:n]
         v = x[n:]
         valid = self._X_s_valid.Eval(context)[0] > 0.5
-        theta_hat = context.get_discrete_state(self._theta_index).CopyToVector()
+        # A view of the context's theta_hat; read, never written.
+        theta_hat = context.get_discrete_state(self._theta_index).get_value()
         s = TrackingState(
             context.get_discrete_state(self._tracking_index).CopyToVector(),
             slices=self._slices,
@@ -339,6 +348,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
             J_img = self._J_img.Eval(context).reshape(3, 3)
             J, J_w, R_WF = self._kinematics(q)
             J_s = J_img @ J  # P2 eq. (13)
+            J_s_qdot = J_s @ v
             t = context.get_time()
             active = s.active
             if not active:
@@ -351,7 +361,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
                     new_frame=new_frame,
                     X_hat=s.X_hat,
                     bias=s.Xdot_bias,
-                    J_s_qdot=J_s @ v,
+                    J_s_qdot=J_s_qdot,
                     frame_interval=t - s.t_frame,
                     period=h,
                     rate=g.visual_velocity_bias_rate,
@@ -362,7 +372,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
             s.X_last = X_s
             s.X_hat = X_hat
             s.Xdot_bias = bias
-            Xdot_s = J_s @ v + bias
+            Xdot_s = J_s_qdot + bias
             dX = X_hat - X_sd
             dXdot = Xdot_s - Xdot_sd
             if not active:
@@ -410,7 +420,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 q=q, v=v, qdot_r=qdot_r, qddot_r=qddot_r, theta_hat=theta_hat
             )
             # P2 eq. (27), forward Euler.
-            theta_hat = theta_hat - h * self._Gamma * (Y.T @ S_q)
+            theta_hat = theta_hat - self._h_Gamma * (Y.T @ S_q)
         else:
             if not s.hold_set:
                 s.q_hold = q  # latch where the feature was lost
@@ -423,7 +433,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 q=q, v=v, qdot_r=qdot_r, qddot_r=qddot_r, theta_hat=theta_hat
             )
             if g.adapt_while_holding:
-                theta_hat = theta_hat - h * self._Gamma * (Y.T @ S_q)
+                theta_hat = theta_hat - self._h_Gamma * (Y.T @ S_q)
 
         discrete_state.get_mutable_vector(self._theta_index).SetFromVector(
             theta_hat

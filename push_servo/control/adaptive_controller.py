@@ -156,6 +156,8 @@ class AdaptiveVisualTorqueController(LeafSystem):
             else self._v_indices
         )
         self._q_key = None  # q of the positions in self._context
+        self._J_img_key = None  # J_img of self._J_img_inv
+        self._J_img_inv = None
         column = {int(j.index()): i for i, j in enumerate(joints)}
 
         # Actuators in the order of the instance's actuation input port.
@@ -284,6 +286,15 @@ class AdaptiveVisualTorqueController(LeafSystem):
         R_WF = self._frame_F.CalcRotationMatrixInWorld(context).matrix()
         return J_V[3:], J_V[:3], R_WF
 
+    def _J_img_inverse(self, J_img):
+        """J_img^-1, kept while J_img is unchanged (it changes with the
+        camera frames, 25 Hz, not at every tick)."""
+        key = J_img.tobytes()
+        if key != self._J_img_key:
+            self._J_img_inv = np.linalg.inv(J_img)
+            self._J_img_key = key
+        return self._J_img_inv
+
     # -- events ------------------------------------------------------------
 
     def _initialize(self, context, discrete_state):
@@ -405,7 +416,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 q=q,
                 q_nominal=s.q_nominal,
                 v_task=_limited(
-                    np.linalg.solve(J_img, Xdot_sr), g.max_task_speed
+                    self._J_img_inverse(J_img) @ Xdot_sr, g.max_task_speed
                 ),
                 gains=g,
                 z_des_W=self._z_des_W,

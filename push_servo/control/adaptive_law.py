@@ -177,8 +177,21 @@ def damped_pseudo_inverse(
     SVD, as ``J^# = J^T (J J^T + lambda^2 I)^-1`` (``damped_inverse``).
     """
     J_pinv = damped_inverse(J=J, threshold=threshold, max_damping=max_damping)
-    N = np.eye(J.shape[1]) - J_pinv @ J
+    N = _identity(J.shape[1]) - J_pinv @ J
     return J_pinv, N
+
+
+_IDENTITIES: dict[int, np.ndarray] = {}
+
+
+def _identity(n: int) -> np.ndarray:
+    """np.eye(n), made once per n (read-only)."""
+    eye = _IDENTITIES.get(n)
+    if eye is None:
+        eye = np.eye(n)
+        eye.flags.writeable = False
+        _IDENTITIES[n] = eye
+    return eye
 
 
 def damped_inverse(
@@ -214,14 +227,15 @@ def damped_inverse(
             a, d, f = a + lam2, d + lam2, f + lam2
             df_e2, ce_bf, be_cd = d * f - e * e, c * e - b * f, b * e - c * d
             det = a * df_e2 + b * ce_bf + c * be_cd
+        af_c2, bc_ae, ad_b2 = a * f - c * c, b * c - a * e, a * d - b * b
         inverse = np.array(
             [
-                [df_e2, ce_bf, be_cd],
-                [ce_bf, a * f - c * c, b * c - a * e],
-                [be_cd, b * c - a * e, a * d - b * b],
+                [df_e2 / det, ce_bf / det, be_cd / det],
+                [ce_bf / det, af_c2 / det, bc_ae / det],
+                [be_cd / det, bc_ae / det, ad_b2 / det],
             ]
         )
-        return J.T @ (inverse / det)
+        return J.T @ inverse
     if m == 2:
         (a, b), (_, c) = A.tolist()
         det = a * c - b * b
@@ -229,11 +243,12 @@ def damped_inverse(
         s2_min = max(det / s2_max, 0.0) if s2_max > 0.0 else 0.0
         lam2 = _damping(s2_min, threshold2, max_damping)
         a, c = a + lam2, c + lam2
-        inverse = np.array([[c, -b], [-b, a]]) / (a * c - b * b)
+        det = a * c - b * b
+        inverse = np.array([[c / det, -b / det], [-b / det, a / det]])
         return J.T @ inverse
     s2_min = max(float(np.linalg.eigvalsh(A)[0]), 0.0)
     lam2 = _damping(s2_min, threshold2, max_damping)
-    return np.linalg.solve(A + lam2 * np.eye(m), J).T
+    return np.linalg.solve(A + lam2 * _identity(m), J).T
 
 
 def _damping(s2_min: float, threshold2: float, max_damping: float) -> float:

@@ -343,10 +343,10 @@ class AdaptiveVisualTorqueController(LeafSystem):
         v = x[n:]
         valid = self._X_s_valid.Eval(context)[0] > 0.5
         # A view of the context's theta_hat; read, never written.
-        theta_hat = context.get_discrete_state(self._theta_index).get_value()
+        xd = context.get_discrete_state()
+        theta_hat = xd.value(self._theta_index)
         s = TrackingState(
-            context.get_discrete_state(self._tracking_index).CopyToVector(),
-            slices=self._slices,
+            np.array(xd.value(self._tracking_index)), slices=self._slices
         )
         if not s.q_nominal_set:
             s.q_nominal = q
@@ -446,15 +446,9 @@ class AdaptiveVisualTorqueController(LeafSystem):
             if g.adapt_while_holding:
                 theta_hat = theta_hat - self._h_Gamma * (Y.T @ S_q)
 
-        discrete_state.get_mutable_vector(self._theta_index).SetFromVector(
-            theta_hat
-        )
-        discrete_state.get_mutable_vector(self._tracking_index).SetFromVector(
-            s.vector
-        )
-        discrete_state.get_mutable_vector(self._tau_index).SetFromVector(
-            tau_v[self._u_to_v]
-        )
+        discrete_state.set_value(self._theta_index, theta_hat)
+        discrete_state.set_value(self._tracking_index, s.vector)
+        discrete_state.set_value(self._tau_index, tau_v[self._u_to_v])
 
 
 def _limited(v: np.ndarray, limit: float) -> np.ndarray:

@@ -33,7 +33,7 @@ class _Vector:
 
 
 class _Scalar(_Vector):
-    """A field of one entry, read as a float."""
+    """A field of one entry, read as a float (indexed, not sliced)."""
 
     def __init__(self):
         super().__init__(size=1)
@@ -41,7 +41,10 @@ class _Scalar(_Vector):
     def __get__(self, view, owner=None):
         if view is None:
             return self
-        return float(view.vector[view.slices[self.name]][0])
+        return float(view.vector[view.slices[self.name].start])
+
+    def __set__(self, view, value):
+        view.vector[view.slices[self.name].start] = value
 
 
 class _Flag(_Scalar):
@@ -50,10 +53,10 @@ class _Flag(_Scalar):
     def __get__(self, view, owner=None):
         if view is None:
             return self
-        return super().__get__(view, owner) > 0.5
+        return float(view.vector[view.slices[self.name].start]) > 0.5
 
     def __set__(self, view, value):
-        super().__set__(view, 1.0 if value else 0.0)
+        view.vector[view.slices[self.name].start] = 1.0 if value else 0.0
 
 
 class TrackingState:

@@ -26,6 +26,7 @@ initialised from the nominal model), never the simulated plant.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -366,7 +367,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 X_hat, bias = X_s, np.zeros(3)
                 s.t_frame = t
             else:
-                new_frame = bool(np.any(X_s != s.X_last))
+                new_frame = X_s.tolist() != s.X_last.tolist()
                 X_hat, bias = visual_state_estimate(
                     X_s=X_s,
                     new_frame=new_frame,
@@ -453,7 +454,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
 
 def _limited(v: np.ndarray, limit: float) -> np.ndarray:
     """``v`` scaled down to norm ``limit`` if longer (direction kept)."""
-    norm = float(np.linalg.norm(v))
+    norm = math.sqrt(v.dot(v))  # np.linalg.norm's sum and root
     if norm > limit:
         return v * (limit / norm)
     return v

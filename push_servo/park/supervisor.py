@@ -13,8 +13,11 @@ steps in ``park.approach``, ``park.push_phase`` and ``park.turn_phase``;
 the planner in ``park.planner``. ``docs/architecture.md`` draws the whole.
 """
 
+import math
+
 import numpy as np
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from push_servo.park.motion import desired_point
 from push_servo.park.phases import (
@@ -33,9 +36,11 @@ from push_servo.park.phases import (
 from push_servo.park.steps import advance
 from push_servo.pushing.plan import PLAN_SIZE
 from push_servo.scene.scenario import ParkConfig
-from push_servo.stereo.visual_space import to_visual_frame, visual_position
+from push_servo.stereo.visual_space import visual_position_of_point
 
 SIDES = ("left", "right")
+# (X_sd, Xdot_sd) while an arm has no desired point.
+_NO_DESIRED = (np.zeros(3), np.zeros(3))
 
 
 class PushSupervisor(LeafSystem):
@@ -188,18 +193,23 @@ class PushSupervisor(LeafSystem):
                 prerequisites_of_calc=xd | markers,
             )
         for i, arm in enumerate(self._arms):
-            self.DeclareVectorOutputPort(
-                f"{arm}_X_sd",
-                3,
-                self._make_desired_calc(i, velocity=False),
+            # X_sd and Xdot_sd move with time between updates, so they are
+            # computed at each tick that asks, once for both ports.
+            desired = self.DeclareCacheEntry(
+                description=f"{arm}_desired",
+                value_producer=ValueProducer(
+                    allocate=lambda: AbstractValue.Make(_NO_DESIRED),
+                    calc=self._make_desired_calc(i),
+                ),
                 prerequisites_of_calc=timed,
             )
-            self.DeclareVectorOutputPort(
-                f"{arm}_Xdot_sd",
-                3,
-                self._make_desired_calc(i, velocity=True),
-                prerequisites_of_calc=timed,
-            )
+            for k, name in enumerate(("X_sd", "Xdot_sd")):
+                self.DeclareVectorOutputPort(
+                    f"{arm}_{name}",
+                    3,
+                    self._make_desired_output(desired, k),
+                    prerequisites_of_calc={desired.ticket()},
+                )
             self.DeclareVectorOutputPort(
                 f"{arm}_enable",
                 1,
@@ -279,29 +289,40 @@ class PushSupervisor(LeafSystem):
     # -- outputs -----------------------------------------------------------
 
     def _visual(self, p_Cl):
-        cameras = self._models.cameras
-        return visual_position(
-            cameras=cameras, p_VQ=to_visual_frame(cameras=cameras, p_ClQ=p_Cl)
+        return visual_position_of_point(
+            cameras=self._models.cameras, p_ClQ=p_Cl
         )
 
-    def _make_desired_calc(self, i, *, velocity):
-        def calc(context, output):
+    def _make_desired_calc(self, i):
+        """The calc of arm i's (X_sd, Xdot_sd): its desired point in P2's
+        visual space (eq. 8) and that point's velocity, a central
+        difference along the 3-D velocity."""
+
+        def calc(context, value):
             p, pdot = desired_point(
                 state=self._view(context),
                 arm=self._arm_view(context, i),
                 t=context.get_time(),
             )
-            if not np.all(np.isfinite(p)) or not np.any(p):
-                output.SetFromVector(np.zeros(3))
-                return
-            if not velocity:
-                output.SetFromVector(self._visual(p))
+            coordinates = p.tolist()
+            if not all(map(math.isfinite, coordinates)) or not any(coordinates):
+                value.set_value(_NO_DESIRED)
                 return
             h = 1e-4
-            output.SetFromVector(
-                (self._visual(p + h * pdot) - self._visual(p - h * pdot))
-                / (2 * h)
+            value.set_value(
+                (
+                    self._visual(p),
+                    (self._visual(p + h * pdot) - self._visual(p - h * pdot))
+                    / (2 * h),
+                )
             )
+
+        return calc
+
+    @staticmethod
+    def _make_desired_output(entry, k):
+        def calc(context, output):
+            output.SetFromVector(entry.Eval(context)[k])
 
         return calc
 

@@ -199,6 +199,26 @@ def visual_position_from_p_ClQ(*, cameras, p_ClQ):
     )
 
 
+def visual_position_of_point(*, cameras, p_ClQ) -> np.ndarray:
+    """X_s (eq. 8, via eq. 2) of one point (3,) given in the left camera
+    frame: ``visual_position_from_p_ClQ``'s operations, in its order (so
+    the same to the bit), on the three coordinates as Python floats, for
+    the callers at the torque loop's rate."""
+    x, y, z = to_visual_frame(cameras=cameras, p_ClQ=p_ClQ).tolist()
+    c, s = np.cos(cameras.theta), np.sin(cameras.theta)
+    c, s = float(c), float(s)
+    # Eq. (3): camera 1 sees (x_V, z_V) at depth d_1 = lam - y_V.
+    a1, b1 = x - cameras.o11, z - cameras.o12
+    k1 = cameras.f_beta / (cameras.lam - y)
+    x_v1 = k1 * (c * a1 - s * b1) + cameras.cx
+    # Eq. (5): camera 2 sees (y_V, z_V) at depth d_2 = x_V + lam.
+    a2, b2 = y - cameras.o21, z - cameras.o22
+    k2 = cameras.f_beta / (x + cameras.lam)
+    x_v2 = k2 * (c * a2 - s * b2) + cameras.cx
+    y_v2 = k2 * (s * a2 + c * b2) + cameras.cy
+    return np.array([x_v1, x_v2, y_v2])
+
+
 def calc_J_v(*, cameras, p_VQ):
     """P2 eq. (10): J_v = d g / d p_VQ, (3, 3) or (N, 3, 3) [1/m].
 

@@ -1,0 +1,105 @@
+"""``PushSupervisor``'s desired points, the Drake way (``dut``,
+``CreateDefaultContext``, ``set_state``, ``Eval``): ``<arm>_X_sd`` is the
+visual position (P2 eq. 8) of ``motion.desired_point`` at the context's
+time and ``<arm>_Xdot_sd`` its central difference along the desired 3-D
+velocity, to the bit, in every phase, moving between updates; and zero
+while an arm has no desired point."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from park_test_helpers import ARMS, Bench
+
+from push_servo.park.motion import desired_point
+from push_servo.park.phases import Phase, initial_state
+from push_servo.park.supervisor import PushSupervisor
+from push_servo.stereo.visual_space import (
+    visual_position_from_p_ClQ,
+    visual_position_of_point,
+)
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return Bench()
+
+
+@pytest.fixture
+def dut(bench):
+    return PushSupervisor(
+        arms=ARMS,
+        models=bench.models,
+        config=bench.scenario.park,
+        period=0.04,
+        offset=0.002,
+    )
+
+
+def _state(phase, enabled, rng):
+    state = initial_state()
+    state.phase = phase
+    state.enabled = enabled
+    state.t_last = 1.0
+    state.clock = 0.7
+    for arm in state.arms:
+        arm.p0 = np.array([0.05, 0.02, 0.9]) + 0.05 * rng.normal(size=3)
+        arm.p1 = arm.p0 + 0.05 * rng.normal(size=3)
+        arm.t0 = 0.5
+        arm.T = 1.0
+        arm.pd = arm.p0.copy()
+        arm.vd = 0.02 * rng.normal(size=3)
+    return state
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+@pytest.mark.parametrize(
+    "phase", [Phase.ABOVE, Phase.DOWN, Phase.PUSH, Phase.TURN, Phase.WAIT]
+)
+def test_desired_points_follow_time(dut, bench, phase, enabled):
+    cameras = bench.models.cameras
+    rng = np.random.default_rng(int(phase) + 10 * enabled)
+    context = dut.CreateDefaultContext()
+    state = _state(phase, enabled, rng)
+    dut.set_state(context, state)
+    for t in np.arange(1.0, 1.04, 0.002):
+        context.SetTime(t)
+        for i, arm in enumerate(ARMS):
+            p, pdot = desired_point(state=state, arm=state.arms[i], t=t)
+            h = 1e-4
+            expected_X = visual_position_from_p_ClQ(cameras=cameras, p_ClQ=p)
+            expected_Xdot = (
+                visual_position_from_p_ClQ(cameras=cameras, p_ClQ=p + h * pdot)
+                - visual_position_from_p_ClQ(
+                    cameras=cameras, p_ClQ=p - h * pdot
+                )
+            ) / (2 * h)
+            X_sd = dut.GetOutputPort(f"{arm}_X_sd").Eval(context)
+            Xdot_sd = dut.GetOutputPort(f"{arm}_Xdot_sd").Eval(context)
+            np.testing.assert_array_equal(X_sd, expected_X)
+            np.testing.assert_array_equal(Xdot_sd, expected_Xdot)
+
+
+def test_no_desired_point_gives_zero(dut):
+    context = dut.CreateDefaultContext()  # arms' segments all zero
+    for arm in ARMS:
+        for name in ("X_sd", "Xdot_sd"):
+            value = dut.GetOutputPort(f"{arm}_{name}").Eval(context)
+            np.testing.assert_array_equal(value, np.zeros(3))
+
+
+def test_visual_position_of_point_is_the_vector_form(bench):
+    """The torque-rate single-point form equals eq. (8) on arrays, to the
+    bit, also with a rolled virtual camera (theta != 0)."""
+    rng = np.random.default_rng(3)
+    for cameras in (bench.models.cameras, _rolled(bench.models.cameras)):
+        for _ in range(2000):
+            p = np.array([0.0, 0.0, 0.9]) + 0.3 * rng.normal(size=3)
+            np.testing.assert_array_equal(
+                visual_position_of_point(cameras=cameras, p_ClQ=p),
+                visual_position_from_p_ClQ(cameras=cameras, p_ClQ=p),
+            )
+
+
+def _rolled(cameras):
+    return dataclasses.replace(cameras, theta=0.3)

@@ -14,7 +14,9 @@ the position-dependent kinematics never hits):
   dynamics and bias term), with the largest difference between the two;
 - one discrete update of ``AdaptiveVisualTorqueController`` with its inputs
   fixed (regressor, Jacobians, task-priority reference, adaptation law),
-  with each regressor;
+  with each regressor, one period after the previous one and from its
+  result (before issue 13 every timed tick was the first tick again: the
+  same work but for the visual prediction);
 - with ``--revisions``, the same tick (NumPy regressor) of the
   controller as of each git revision given and of the working tree, in
   interleaved blocks too (``revisions.load_revision``), to measure what
@@ -43,11 +45,12 @@ from push_servo.scene.builder import MakeArmControlPlant
 from push_servo.scene.scenario import ArmConfig
 
 
-def _median_times(fns, *, repeats, blocks):
-    """Median over blocks of the mean wall and CPU time of one call [s]
-    of each of ``fns`` (name -> fn(i)), their blocks interleaved so that
-    a busy machine weighs on all alike (the CPU time of this process
-    leaves out the time other processes take from it)."""
+def _block_times(fns, *, repeats, blocks):
+    """The mean wall and CPU time of one call [s] of each of ``fns``
+    (name -> fn(i)) in each block, ``{name: (walls, cpus)}``, their
+    blocks interleaved so that a busy machine weighs on all alike (the
+    CPU time of this process leaves out the time other processes take
+    from it)."""
     times = {name: ([], []) for name in fns}
     for fn in fns.values():
         fn(0)
@@ -58,6 +61,12 @@ def _median_times(fns, *, repeats, blocks):
                 fn(i)
             times[name][0].append((time.perf_counter() - start) / repeats)
             times[name][1].append((time.process_time() - start_cpu) / repeats)
+    return times
+
+
+def _median_times(fns, *, repeats, blocks):
+    """Median over the blocks of ``_block_times``, (wall, CPU) [s]."""
+    times = _block_times(fns, repeats=repeats, blocks=blocks)
     return {
         name: (float(np.median(wall)), float(np.median(cpu)))
         for name, (wall, cpu) in times.items()
@@ -83,14 +92,20 @@ def _controller(plant, instance, regressor, rng, cls=None):
 
 
 def _tick_fn(dut, context, states):
-    """fn(i): one discrete update of ``dut`` at the i-th state."""
+    """fn(i): one discrete update of ``dut`` at the i-th state, one period
+    after the previous call, its result kept (so the ticks after the first
+    run the tracking path: prediction, integrals, qddot_r)."""
     port = dut.GetInputPort("arm_state")
     state = context.get_discrete_state().Clone()
+    calls = [0]
 
     def tick(i):
         q, v = states[i % len(states), :2]
+        calls[0] += 1
+        context.SetTime(calls[0] * dut.period)
         port.FixValue(context, np.concatenate([q, v]))
         dut._update(context, state)
+        context.SetDiscreteState(state)
 
     return tick
 
@@ -109,13 +124,23 @@ def _revision_ticks(args) -> dict:
             plant, instance, None, np.random.default_rng(1), cls=cls
         )
         fns[short_name(revision)] = _tick_fn(dut, context, states)
-    ticks = _median_times(
+    times = _block_times(
         fns, repeats=max(1, args.repeats // 4), blocks=args.blocks
     )
-    print("controller tick by revision            wall [us]   CPU [us]")
-    for name, (wall, cpu) in ticks.items():
-        print(f"{name[:60]:60s} {1e6 * wall:8.1f} {1e6 * cpu:8.1f}")
-    return ticks
+    print(
+        "controller tick by revision, over the blocks [us]: "
+        "median and least wall time, median CPU time; change of the median"
+    )
+    previous = None
+    for name, (wall, cpu) in times.items():
+        median = 1e6 * float(np.median(wall))
+        change = "" if previous is None else f"{median - previous:+8.1f}"
+        print(
+            f"{name[:52]:52s} {median:7.1f} {1e6 * min(wall):7.1f} "
+            f"{1e6 * float(np.median(cpu)):7.1f} {change}"
+        )
+        previous = median
+    return times
 
 
 def main() -> None:

@@ -84,13 +84,22 @@ def intrinsic_matrix(*, camera: CameraConfig) -> np.ndarray:
     return color.core().intrinsics().intrinsic_matrix()
 
 
+def render_engine_params(*, camera: CameraConfig) -> RenderEngineVtkParams:
+    """The parameters of the cameras' VTK renderer: headless (EGL), the
+    camera's background, Drake's defaults otherwise (one camera light, no
+    shadows, no environment map, no tone mapping, no SSAO: the cheapest
+    the engine offers; ``benchmarks/bench_render.py`` times the others)."""
+    params = RenderEngineVtkParams(backend="EGL")
+    params.default_clear_color = camera.background.rgba[:3]
+    return params
+
+
 def add_renderer(*, scene_graph: SceneGraph, camera: CameraConfig) -> None:
     """Adds the headless VTK renderer the cameras use, once."""
     if not scene_graph.HasRenderer(camera.renderer_name):
-        params = RenderEngineVtkParams(backend="EGL")
-        params.default_clear_color = camera.background.rgba[:3]
         scene_graph.AddRenderer(
-            camera.renderer_name, MakeRenderEngineVtk(params)
+            camera.renderer_name,
+            MakeRenderEngineVtk(render_engine_params(camera=camera)),
         )
 
 

@@ -204,6 +204,29 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_episodes(tmp_path):
     assert live_processes_in_group(driver.pid) == []
 
 
+def test_sigterm_stops_the_workers_too(tmp_path):
+    out = tmp_path / "t"
+    script = INTERRUPTED.format(tests=str(Path(__file__).parent), out=str(out))
+    driver = subprocess.Popen(
+        [sys.executable, "-c", script],
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("episode_*.json"))) < 1:
+        assert time.monotonic() < deadline and driver.poll() is None
+        time.sleep(0.2)
+    # What kill or pkill does: SIGTERM to the driver alone.
+    os.kill(driver.pid, signal.SIGTERM)
+    _, stderr = driver.communicate(timeout=60)
+    assert driver.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    time.sleep(1.0)
+    assert live_processes_in_group(driver.pid) == []
+
+
 def live_processes_in_group(pgid: int) -> list[int]:
     live = []
     for stat in Path("/proc").glob("[0-9]*/stat"):

@@ -14,6 +14,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -164,7 +165,23 @@ def _failed(seed: int, error: BaseException) -> dict:
     }
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def _run_local(*, calls, jobs: int, episode: Callable, on_report) -> None:
+    # A SIGTERM (kill, pkill) stops the campaign as Ctrl-C does, so that
+    # the workers are stopped too rather than left running without it.
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main else None
+    try:
+        _run_pool(calls=calls, jobs=jobs, episode=episode, on_report=on_report)
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run_pool(*, calls, jobs: int, episode: Callable, on_report) -> None:
     executor = ProcessPoolExecutor(
         max_workers=jobs,
         mp_context=get_context("spawn"),

@@ -8,14 +8,15 @@ validity rule mirrors one of the OpenCV detectors' (``box_detection``,
 ("" when valid), computed from the true geometry instead of the pixels:
 
 - box top: turned towards the camera, every corner in front of the camera,
-  inside the image (the detector rejects a region touching the border)
-  and not hidden (the brief's rule: the projected top is valid only when
-  all four corners are seen; the detector sometimes recovers a hidden
-  corner from its edges), and the detector's own checks on the visible
-  part: region area, a convex quad with plausible corner angles, every
-  edge seen over ``min_edge_support`` of its length, the visible share of
-  the face at least ``min_area_ratio``, the patch seen
-  (``min_patch_area_px``) and clearly at one corner;
+  inside the image (the detector rejects a region touching the border),
+  at most one corner hidden and not the patch's (the detector recovers
+  one hidden corner by intersecting its two edges' lines,
+  ``box_detection``'s note on occlusion; the edges' support is checked
+  below), and the detector's own checks on the visible part: region
+  area, a convex quad with plausible corner angles, every edge seen over
+  ``min_edge_support`` of its length, the visible share of the face at
+  least ``min_area_ratio``, the patch seen (``min_patch_area_px``) and
+  clearly at one corner;
 - tool marker: in front of the camera, the visible disc inside the image,
   its visible area at least ``min_area_px``, the visible outline spanning
   at least ``min_coverage_deg`` (largest gap removed, as the detector
@@ -52,6 +53,10 @@ RENDER_OFFSET_PX = np.array([-0.5, -0.5])
 # object-fixed order of box.sdf: 0 = (+x, +y), then counter-clockwise seen
 # from above.
 CORNER_SIGNS = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float)
+
+# The corner the magenta patch marks (CORNER_SIGNS order): the detector
+# needs it seen to order the corners.
+PATCH_CORNER = 0
 
 # Smallest distance (m) in front of a camera (its clipping_near if larger).
 MIN_DEPTH = 1e-6
@@ -235,7 +240,8 @@ def box_top_reason(
         )
     ):
         return "top region touches the image border"
-    if not np.all(corners_visible):
+    hidden = np.flatnonzero(~np.asarray(corners_visible, bool))
+    if len(hidden) > 1 or PATCH_CORNER in hidden:
         return "a corner is hidden"
     quad_area = polygon_area(corners_uv)
     if quad_area * face_visible < p.min_top_area_px:

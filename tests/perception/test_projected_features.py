@@ -29,6 +29,7 @@ from push_servo.perception.projected_features import (
     AddProjectedFeatures,
     ProjectedFeatures,
 )
+from push_servo.perception.projection import PATCH_CORNER, box_top_reason
 from push_servo.perception.sampling import DEFAULT_PERIOD
 from push_servo.perception.tool_detection import detect_markers
 from push_servo.scene.arm_ik import solve_fingertip_ik
@@ -103,10 +104,10 @@ FRAMES = [
     ),
     ("occluder", None, None, 0.5 * sum(OCCLUDED)),
 ]
-# Where the two differ on purpose: a tool over the box's far corner. The
-# detector recovers the hidden corner from the two edges' lines; the
-# projection, by rule, sees the box only with all four corners in view.
-STRICTER = [
+# A tool over the box's far corner. The detector recovers the hidden
+# corner from the two edges' lines, and so does the projection (one hidden
+# corner, not the patch's, with its edges seen).
+CORNER_HIDDEN = [
     (
         "corner hidden",
         BOX_XY,
@@ -148,7 +149,7 @@ def both_modes():
     p_plant = scene.plant
     box_body = r_plant.GetBodyByName("box")
     rows = []
-    for name, box, arms, t in FRAMES + STRICTER:
+    for name, box, arms, t in FRAMES + CORNER_HIDDEN:
         r_root.SetTime(t)
         p_root.SetTime(t)
         r_plant.SetPositions(r_context, q_default)
@@ -258,18 +259,48 @@ def test_each_hiding_is_seen_by_both(both_modes):
             assert by[f"occluder {side}", feature] == (False, False)
 
 
-def test_a_hidden_corner_is_stricter_than_the_detector(both_modes):
-    for row in both_modes:
-        if row["frame"] == "corner hidden":
-            assert row["box"].valid, row["where"]
-            assert row["projected"].box_reason == "a corner is hidden"
-    # Elsewhere on these frames the two still agree.
+def test_a_hidden_corner_is_recovered_by_both(both_modes):
+    rows = [r for r in both_modes if r["frame"] == "corner hidden"]
+    assert rows
+    for row in rows:
+        frame, box = row["projected"], row["box"]
+        assert box.valid and frame.box_reason == "", row["where"]
+        assert np.abs(box.corners - frame.corners).max() < 1.0, row["where"]
+    # The rest of these frames agree too.
     for where, feature, detected, projected, error in _pairs(
-        both_modes, STRICTER
+        both_modes, CORNER_HIDDEN
     ):
-        if feature != "box":
-            assert detected == projected, (where, feature)
-            assert error is None or error < 1.0, (where, feature, error)
+        assert detected == projected, (where, feature)
+        assert error is None or error < 1.0, (where, feature, error)
+
+
+def test_two_hidden_corners_or_the_patch_corner_hide_the_box():
+    corners = np.array([[100, 100], [300, 100], [300, 300], [100, 300.0]])
+    common = dict(
+        corners_uv=corners,
+        corners_depth=np.ones(4),
+        facing=True,
+        edges_visible=np.ones((4, 8), bool),
+        face_visible=0.95,
+        patch_uv=corners[0] + np.array([[5, 5], [25, 5], [25, 25], [5, 25.0]]),
+        patch_visible=1.0,
+        image_size=(640, 480),
+    )
+    one = np.ones(4, bool)
+    assert box_top_reason(corners_visible=one, **common) == ""
+    other = one.copy()
+    other[2] = False
+    assert box_top_reason(corners_visible=other, **common) == ""
+    patch = one.copy()
+    patch[PATCH_CORNER] = False
+    assert box_top_reason(corners_visible=patch, **common) == (
+        "a corner is hidden"
+    )
+    two = other.copy()
+    two[1] = False
+    assert box_top_reason(corners_visible=two, **common) == (
+        "a corner is hidden"
+    )
 
 
 # --- the system ------------------------------------------------------------

@@ -13,7 +13,9 @@ orientation). Nothing else crosses the boundary;
 ``tests/park/test_park_boundary.py`` asserts it.
 
 Inside (docs/architecture.md): BoxFeatures and ToolFeatures on both
-images (or the feature inputs) -> PushSupervisor (plan, phases) with
+images (or the feature inputs), the left box through BoxContactTracker
+(predicted from the pushers while hidden in contact) -> PushSupervisor
+(plan, phases) with
 PolarController (P1 eq. 6, 24-25, 42-44) and PusherAllocation (P1 eq. 5,
 65-67) -> per arm, the visual servo of
 ``control.visual_servo.AddVisualServo``:
@@ -25,7 +27,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
-from pydrake.systems.primitives import PassThrough
+from pydrake.systems.primitives import Multiplexer, PassThrough
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.config_io import ConfigError
@@ -38,6 +40,7 @@ from push_servo.perception.box_detection import (
     detect_box_top,
 )
 from push_servo.perception.box_features import BoxFeatures
+from push_servo.perception.box_tracker import BoxContactTracker
 from push_servo.perception.fiducials import TargetTransfer, detect_fiducials
 from push_servo.perception.tool_features import ToolFeatures
 from push_servo.pushing.polar_controller import PolarController
@@ -177,6 +180,43 @@ def _add_feature_sources(
     return ports, left_image
 
 
+def _add_box_tracker(builder, *, feature, names, nominal):
+    """``BoxContactTracker`` on the left box features; ``feature``'s left
+    box entries become its outputs (what the rest of the controller reads).
+    Its ``phase`` input is left to connect."""
+    tracker = builder.AddSystem(
+        BoxContactTracker(
+            box_size=nominal.box_size,
+            period=nominal.camera_period,
+            offset=nominal.camera_offset + 0.001,
+        )
+    )
+    builder.Connect(
+        feature["left_box_corners"], tracker.GetInputPort("box_corners")
+    )
+    builder.Connect(
+        feature["left_box_valid"], tracker.GetInputPort("box_valid")
+    )
+    pixels = builder.AddSystem(Multiplexer([2] * len(names)))
+    pixels.set_name("tracker_markers")
+    valid = builder.AddSystem(Multiplexer([1] * (2 * len(names))))
+    valid.set_name("tracker_markers_valid")
+    for i, arm in enumerate(names):
+        builder.Connect(feature[f"left_{arm}_marker"], pixels.get_input_port(i))
+        for j, side in enumerate(SIDES):
+            builder.Connect(
+                feature[f"{side}_{arm}_marker_valid"],
+                valid.get_input_port(2 * i + j),
+            )
+    builder.Connect(pixels.get_output_port(), tracker.GetInputPort("markers"))
+    builder.Connect(
+        valid.get_output_port(), tracker.GetInputPort("markers_valid")
+    )
+    feature["left_box_corners"] = tracker.GetOutputPort("box_corners")
+    feature["left_box_valid"] = tracker.GetOutputPort("box_valid")
+    return tracker
+
+
 def BuildParkController(
     *,
     target: TargetFeatures,
@@ -212,6 +252,9 @@ def BuildParkController(
         fiducials=with_fiducials,
     )
     corners_T = np.asarray(target.corners, float).reshape(4, 2)
+    tracker = _add_box_tracker(
+        builder, feature=feature, names=names, nominal=nominal
+    )
     polar = builder.AddSystem(
         PolarController(
             gains=polar_gains(config),
@@ -254,6 +297,9 @@ def BuildParkController(
             period=period,
             offset=offset + 0.002,
         )
+    )
+    builder.Connect(
+        supervisor.GetOutputPort("phase"), tracker.GetInputPort("phase")
     )
     for side in SIDES:
         builder.Connect(

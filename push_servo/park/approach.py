@@ -36,6 +36,12 @@ from push_servo.park.phases import (
 from push_servo.park.planner import Refused, plan
 from push_servo.park.top_plane import Plane, fit_top_plane
 from push_servo.pushing.plan import refused_plan
+from push_servo.pushing.polar_state import polar_state_from_corners
+
+REPLAN_RHO_PX = 5.0
+REPLAN_PHI_DEG = 2.0
+"""The progress (image) a stalled push must have made to be followed by
+another plan rather than end the episode."""
 
 
 def plane_of(state: SupervisorState) -> Plane:
@@ -65,9 +71,24 @@ def _move(state, arm, *, frame, setup, behind, height, speed, start=None):
 def wait_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
-    """WAIT: plan, fit the top plane and start the first move."""
+    """WAIT: plan, fit the top plane and start the first move (DONE when
+    the last move, a turn, left the box parked in the image)."""
     state = state.copy()
     models, config = setup.models, setup.config
+    # rho and phi do not depend on the push direction.
+    x = polar_state_from_corners(
+        corners=frame.corners_left,
+        target_corners=target_in_view(models=models, transfer=frame.transfer),
+        y_obj=np.array([0.0, 1.0]),
+        size=models.box_size,
+    )
+    if (
+        state.moves > 0
+        and x[0] < config.rho_tol_px
+        and abs(np.degrees(x[2])) < config.phi_tol_deg
+    ):
+        state.outcome = Outcome.PARKED  # Parked by the last move.
+        return state, Phase.DONE
     move = plan(
         corners=frame.corners_left,
         H_IO=frame.H_IO,
@@ -76,15 +97,20 @@ def wait_step(
         size=models.box_size,
         gains=setup.gains,
         config=config,
-        may_turn=not state.turned and state.pushes == 0,
+        may_turn=not state.turned,
     )
     if isinstance(move, Refused):
         state.plan = refused_plan()
         state.outcome = Outcome.REFUSED
         return state, Phase.FAILED
     state.prediction = move.prediction
+    # After a push or a turn the fingertips stand beside the box.
+    lift = state.moves > 0
+    state.moves += 1
+    state.move_rho, state.move_phi = float(x[0]), abs(float(x[2]))
     if move.turn is None:
         state.pushes += 1
+        state.turned = False
     state.plan = move.push.to_vector()
     plane, _ = fit_top_plane(
         rig=models.rig,
@@ -107,7 +133,6 @@ def wait_step(
         for i, arm in enumerate(state.arms):
             arm.point = move.turn.points[i].copy()
             arm.inward = move.turn.inward[i].copy()
-    lift = state.pushes > 1 or state.turned
     for i, arm in enumerate(state.arms):
         start = frame.p_ClT[i]
         if lift:
@@ -237,14 +262,29 @@ def start_retreat(
     return state, Phase.RETREAT
 
 
+def made_progress(state: SupervisorState) -> bool:
+    """Whether the push since the last plan brought the box nearer its
+    goal in the image: the best ``rho`` of the push (its stall monitor's)
+    down by ``REPLAN_RHO_PX`` from the plan's, or the best ``|phi|`` by
+    ``REPLAN_PHI_DEG``."""
+    return state.best_rho < state.move_rho - REPLAN_RHO_PX or (
+        state.best_phi < state.move_phi - np.radians(REPLAN_PHI_DEG)
+    )
+
+
 def retreat_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
-    """RETREAT: once back, DONE (FAILED after a stalled push), or WAIT to
-    plan the push after a turn."""
+    """RETREAT: once back, DONE; after a turn, WAIT to plan the push; after
+    a stalled push that made progress (``made_progress``), WAIT to plan
+    again from the new image (turn, push, re-plan); after one that made
+    none, FAILED."""
     if not segments_done(state, margin=0.0):
         return state, Phase.RETREAT
     state = state.copy()
+    if state.replan:  # After a move of the camera.
+        state.replan = False
+        return state, Phase.WAIT
     if state.turning:
         state.turning = False
         state.turned = True
@@ -252,6 +292,10 @@ def retreat_step(
         state.settle = 0.0
         return state, Phase.WAIT
     if state.stalled:
+        if made_progress(state):
+            state.reset_stall()
+            state.settle = 0.0
+            return state, Phase.WAIT
         state.outcome = Outcome.PUSH_STALLED
         return state, Phase.FAILED
     state.outcome = Outcome.PARKED

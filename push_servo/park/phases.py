@@ -48,7 +48,8 @@ class Phase(enum.IntEnum):
 TRANSITIONS: dict[Phase, tuple[Phase, ...]] = {
     # Plan from the image: the first move, or FAILED when no push is
     # feasible or the features are never seen.
-    Phase.WAIT: (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
+    # DONE when a turn left the box parked.
+    Phase.WAIT: (Phase.LIFT, Phase.ABOVE, Phase.DONE, Phase.FAILED),
     # A move whose markers stay short of their waypoints is blocked.
     Phase.LIFT: (Phase.ABOVE, Phase.FAILED),
     Phase.ABOVE: (Phase.DOWN, Phase.FAILED),
@@ -56,14 +57,17 @@ TRANSITIONS: dict[Phase, tuple[Phase, ...]] = {
     Phase.CONTACT: (Phase.TURN, Phase.PUSH, Phase.FAILED),
     Phase.TURN: (Phase.RETREAT,),
     Phase.PUSH: (Phase.RETREAT,),
-    # After a turn, plan the push from the new image (WAIT).
+    # After a turn, plan the push from the new image (WAIT); after a
+    # stalled push that made progress, plan again (WAIT).
     Phase.RETREAT: (Phase.WAIT, Phase.DONE, Phase.FAILED),
     Phase.DONE: (),
     Phase.FAILED: (),
 }
 """The phases each phase's step may hand over to (besides staying).
 Besides, ``steps.advance`` ends any phase in FAILED when the features stay
-lost for longer than ``features_lost_timeout``."""
+lost for longer than ``features_lost_timeout``, and
+``camera_move.follow_camera_move`` answers a move of the camera from any
+phase (FAILED without fiducials, else RETREAT and a new plan)."""
 
 TERMINAL = (Phase.DONE, Phase.FAILED)
 
@@ -79,6 +83,7 @@ class Outcome(enum.IntEnum):
     FEATURES_LOST = 4
     APPROACH_BLOCKED = 5
     PUSH_STALLED = 6
+    CAMERA_MOVED = 7
 
 
 OUTCOME_TEXT = {
@@ -93,6 +98,7 @@ OUTCOME_TEXT = {
         "approach blocked: a marker stopped short of its waypoint"
     ),
     Outcome.PUSH_STALLED: "stalled: the push made no progress",
+    Outcome.CAMERA_MOVED: "camera moved: goal no longer defined",
 }
 """One line per outcome, for reports."""
 MOVES = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
@@ -155,7 +161,19 @@ class SupervisorState:
     sideways slip summed over the push, m) and ``slip_zoom`` (the zoom
     ``H_last`` was seen with). Stall monitor: ``stall_time`` without
     progress, the best ``rho`` and ``|phi|`` so far, ``stalled``.
-    ``pushes``: pushes planned so far.
+    ``pushes``: pushes planned so far; ``moves``: moves (pushes and
+    turns) planned so far; ``move_rho``, ``move_phi``: ``rho`` (px) and
+    ``|phi|`` (rad) when the current move was planned (the progress a
+    re-plan asks of it).
+
+    Camera moves (``park.camera_move``): ``seen_corners``,
+    ``seen_corners_right``, ``seen_markers``, ``seen_transfer`` and
+    ``seen_zoom``, the box's corners in both images, the markers (left)
+    and the target transfer (and its zoom)
+    at the last frame with the box seen in both (the approach also moves
+    from them while an arm hides the box, ``steps.box_as_last_seen``);
+    ``camera_moves`` seen so far; ``replan`` once the retreat after one
+    must plan again.
 
     Watchdogs: ``outcome`` once the episode has ended; ``lost_time``, the
     time since the features were last all seen; ``blocked_time``, how
@@ -180,6 +198,9 @@ class SupervisorState:
     plan: np.ndarray = _vector((7,))
     prediction: np.ndarray = _vector((4,))
     pushes: int = _scalar(int)
+    moves: int = _scalar(int)
+    move_rho: float = _scalar()
+    move_phi: float = _scalar()
     settle: float = _scalar()
     theta_ref: float = _scalar()
     G_last: np.ndarray = _vector((2,))
@@ -201,6 +222,13 @@ class SupervisorState:
     turn_slope: float = _scalar()
     lost_time: float = _scalar()
     blocked_time: float = _scalar()
+    seen_corners: np.ndarray = _vector((4, 2))
+    seen_corners_right: np.ndarray = _vector((4, 2))
+    seen_markers: np.ndarray = _vector((2, 2))
+    seen_transfer: np.ndarray = _vector((3, 3))
+    seen_zoom: float = _scalar()
+    camera_moves: int = _scalar(int)
+    replan: bool = _scalar(bool, False)
     arms: tuple[ArmState, ...] = dc.field(default=(), metadata={"kind": "arms"})
 
     def copy(self) -> "SupervisorState":
@@ -219,7 +247,12 @@ class SupervisorState:
 def initial_state(*, num_arms: int = 2) -> SupervisorState:
     """The state before the first update (WAIT, no plan)."""
     return SupervisorState(
-        plan=no_plan(), arms=tuple(ArmState() for _ in range(num_arms))
+        plan=no_plan(),
+        seen_corners=np.full((4, 2), np.nan),
+        seen_corners_right=np.full((4, 2), np.nan),
+        seen_markers=np.full((2, 2), np.nan),
+        seen_transfer=np.eye(3),
+        arms=tuple(ArmState() for _ in range(num_arms)),
     )
 
 
@@ -370,8 +403,16 @@ class Frame:
 
     @property
     def features_ok(self) -> bool:
-        """The box in both images and every marker in both."""
-        return all(self.box_valid) and all(self.markers_valid)
+        """The box in the left image and every marker in both: what a
+        push, a turn or a move needs (P1's law is monocular; the
+        markers are triangulated)."""
+        return self.box_valid[0] and all(self.markers_valid)
+
+    @property
+    def stereo_box_ok(self) -> bool:
+        """``features_ok`` and the box in the right image too: what a plan
+        needs (it fits the top plane from both images)."""
+        return self.features_ok and all(self.box_valid)
 
     @functools.cached_property
     def H_IO(self) -> np.ndarray:

@@ -13,7 +13,13 @@ corners, the arms' markers) and the nominal box size:
 3. A turn in place first (``TurnPlan``, ``pushing.box_rotation``; ours,
    not P1's), when the rollout says one push cannot park the box or the
    push would have to turn it by more than ``turn_above_deg``.
-4. Each pushing point goes to the arm whose marker is nearer (image).
+4. When no direction is pushable from here, or none is predicted to park
+   the box (and no turn of step 3 is planned), the smallest turn in place
+   (``search_turn``: the goal heading for a box already at its goal, then
+   15 deg steps up to 90 deg) after which the box is parked or a push
+   from the turned box's image is predicted to park it; after the turn
+   the planner runs again on the new image.
+5. Each pushing point goes to the arm whose marker is nearer (image).
 
 It returns a ``Move`` or ``Refused(reason)``.
 """
@@ -23,10 +29,19 @@ import math
 
 import numpy as np
 
-from push_servo.pushing.box_rotation import couple_contacts, turn_to_zero
+from push_servo.pushing.box_rotation import (
+    couple_contacts,
+    heading_error,
+    state_after_turn,
+    turn_to_zero,
+    turned_corners,
+)
 from push_servo.pushing.control_law import PolarGains
 from push_servo.pushing.plan import PushPlan
-from push_servo.pushing.polar_state import object_frame_in_image
+from push_servo.pushing.polar_state import (
+    object_frame_in_image,
+    object_homography,
+)
 from push_servo.pushing.push_direction import choose_push_direction
 from push_servo.pushing.push_prediction import choose_predicted_direction
 from push_servo.pushing.pushing_points import object_to_image
@@ -34,6 +49,9 @@ from push_servo.scene.scenario import ParkConfig
 
 _TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
 """Which polar-state angle ``turn_to`` brings to zero (alpha or phi)."""
+TURN_SEARCH_DEG, TURN_SEARCH_STEP = 90, 15
+"""The largest turn ``search_turn`` tries and its steps (deg, either
+sense)."""
 
 
 @dc.dataclass(frozen=True)
@@ -171,6 +189,134 @@ def plan_turn(
     )
 
 
+def _push_move(*, corners, H_IO, target_corners, p_arms, config, rules):
+    """The push of steps 1-2 from ``corners``: (choice, predicted) or
+    None when no direction is pushable."""
+    choice = choose_push_direction(
+        corners=corners,
+        target_corners=target_corners,
+        reachable=arms_side_predicate(
+            H_IO=H_IO,
+            p_arms=p_arms,
+            cone_deg=config.arm_side_cone_deg,
+            max_cross=config.arm_max_cross or None,
+        ),
+        **rules,
+    )
+    if not choice.feasible or choice.pushing is None:
+        return None
+    predicted = choose_predicted_direction(
+        choice=choice,
+        corners=corners,
+        target_corners=target_corners,
+        lever=config.omega_lever,
+        reference=config.reference,
+        **rules,
+    )
+    return choice, predicted
+
+
+def _verdict(pred) -> np.ndarray:
+    return np.array(
+        [
+            float(pred.converges),
+            pred.position_error,
+            pred.yaw_error_deg,
+            pred.time,
+        ]
+    )
+
+
+def _candidate_turns(*, H_IO, target, size, config):
+    """The turns ``search_turn`` tries (signed, rad), in order: the one
+    that gives the goal heading (``turn_to_zero``) when the box is at the
+    goal already, then the grid, smallest first."""
+    angles = []
+    x = state_after_turn(
+        H_IO=H_IO, target_corners=target, size=size, y_obj=[0, 1], angle=0.0
+    )
+    if x[0] < config.rho_tol_px:
+        angle, _ = turn_to_zero(
+            H_IO=H_IO,
+            target_corners=target,
+            size=size,
+            y_obj=np.array([0.0, 1.0]),
+            component=2,
+        )
+        if abs(angle) <= math.radians(TURN_SEARCH_DEG):
+            angles.append(angle)
+    for deg in range(TURN_SEARCH_STEP, TURN_SEARCH_DEG + 1, TURN_SEARCH_STEP):
+        angles += [math.radians(deg), -math.radians(deg)]
+    return angles
+
+
+def search_turn(
+    *, H_IO, target_corners, p_arms, size, config: ParkConfig, rules
+) -> tuple[TurnPlan, PushPlan, np.ndarray] | None:
+    """The first turn in place of ``_candidate_turns`` (the goal heading
+    for a box at its goal, then ``TURN_SEARCH_STEP`` steps, either sense,
+    up to ``TURN_SEARCH_DEG``) after which the box is parked, or the push
+    of steps 1-2, planned on the turned box's image (``turned_corners``),
+    is predicted to park it: the turn, that push and its verdict, or
+    None."""
+    target = np.asarray(target_corners, float).reshape(4, 2)
+    phi0 = heading_error(
+        corners=turned_corners(H_IO=H_IO, size=size, angle=0.0),
+        target_corners=target,
+        size=size,
+    )
+    for angle in _candidate_turns(
+        H_IO=H_IO, target=target, size=size, config=config
+    ):
+        sense = 1 if angle > 0.0 else -1
+        corners = turned_corners(H_IO=H_IO, size=size, angle=angle)
+        H = object_homography(corners=corners, size=size)
+        found = _push_move(
+            corners=corners,
+            H_IO=H,
+            target_corners=target,
+            p_arms=p_arms,
+            config=config,
+            rules=rules,
+        )
+        phi = heading_error(corners=corners, target_corners=target, size=size)
+        x = state_after_turn(
+            H_IO=H, target_corners=target, size=size, y_obj=[0, 1], angle=0.0
+        )
+        parked = (
+            x[0] < config.rho_tol_px
+            and abs(math.degrees(phi)) < config.phi_tol_deg
+        )
+        predicted = None if found is None else found[1]
+        converges = predicted is not None and predicted.prediction.converges
+        if not (parked or converges):
+            continue
+        couple = couple_contacts(
+            H_IO=H_IO,
+            size=size,
+            p_arms=p_arms,
+            sense=sense,
+            corner_margin=config.turn_corner_margin,
+        )
+        if couple is None:
+            continue
+        turn = TurnPlan(
+            points=couple.points,
+            inward=couple.inward,
+            sense=sense,
+            angle=abs(angle),
+            slope=math.copysign(1.0, sense * (phi - phi0)),
+        )
+        if converges:
+            push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
+            return turn, push, _verdict(predicted.prediction)
+        # Parked by the turn alone: the push after it is never made (WAIT
+        # ends the episode), so any plan will do: the couple's.
+        push = PushPlan(y_obj=-couple.inward[0], p_obj=couple.points)
+        return turn, push, np.array([1.0, 0.0, 0.0, 0.0])
+    return None
+
+
 def plan(
     *,
     corners,
@@ -192,7 +338,8 @@ def plan(
         size: the box's nominal top-face size (m).
         gains: P1's law.
         config: the park configuration.
-        may_turn: whether a turn first may be planned (not after one).
+        may_turn: whether a turn first may be planned (not right after
+            one).
     """
     rules = dict(
         gains=gains,
@@ -201,57 +348,63 @@ def plan(
         delta_gamma=math.radians(config.delta_gamma_deg),
         max_lever=None,
     )
-    choice = choose_push_direction(
+    found = _push_move(
         corners=corners,
+        H_IO=H_IO,
         target_corners=target_corners,
-        reachable=arms_side_predicate(
-            H_IO=H_IO,
-            p_arms=p_arms,
-            cone_deg=config.arm_side_cone_deg,
-            max_cross=config.arm_max_cross or None,
-        ),
-        **rules,
+        p_arms=p_arms,
+        config=config,
+        rules=rules,
     )
-    if not choice.feasible or choice.pushing is None:
+    move = None
+    if found is not None:
+        choice, predicted = found
+        y_obj = choice.y_obj
+        p_obj = np.stack([choice.pushing.p_left, choice.pushing.p_right])
+        prediction = np.full(4, math.nan)
+        turn = None
+        if predicted is not None:
+            y_obj, p_obj = predicted.y_obj, predicted.pushing_obj
+            prediction = _verdict(predicted.prediction)
+            if config.turn_first and may_turn:
+                turn = plan_turn(
+                    H_IO=H_IO,
+                    target_corners=target_corners,
+                    size=size,
+                    p_arms=p_arms,
+                    y_obj=y_obj,
+                    converges=predicted.prediction.converges,
+                    config=config,
+                )
+        move = Move(
+            push=PushPlan(y_obj=y_obj, p_obj=p_obj),
+            prediction=prediction,
+            pushers=assign_pushers(H_IO=H_IO, p_obj=p_obj, p_arms=p_arms),
+            turn=turn,
+        )
+        if turn is not None or prediction[0] > 0.5:
+            return move
+    if may_turn and config.turn_first:
+        searched = search_turn(
+            H_IO=H_IO,
+            target_corners=target_corners,
+            p_arms=p_arms,
+            size=size,
+            config=config,
+            rules=rules,
+        )
+        if searched is not None:
+            turn, push, prediction = searched
+            return Move(
+                push=push,
+                prediction=prediction,
+                pushers=assign_pushers(
+                    H_IO=H_IO, p_obj=push.p_obj, p_arms=p_arms
+                ),
+                turn=turn,
+            )
+    if move is None:
         return Refused(
             reason="no pushable direction whose face looks at the arms"
         )
-    y_obj = choice.y_obj
-    p_obj = np.stack([choice.pushing.p_left, choice.pushing.p_right])
-    prediction = np.full(4, math.nan)
-    predicted = choose_predicted_direction(
-        choice=choice,
-        corners=corners,
-        target_corners=target_corners,
-        lever=config.omega_lever,
-        reference=config.reference,
-        **rules,
-    )
-    turn = None
-    if predicted is not None:
-        y_obj, p_obj = predicted.y_obj, predicted.pushing_obj
-        pred = predicted.prediction
-        prediction = np.array(
-            [
-                float(pred.converges),
-                pred.position_error,
-                pred.yaw_error_deg,
-                pred.time,
-            ]
-        )
-        if config.turn_first and may_turn:
-            turn = plan_turn(
-                H_IO=H_IO,
-                target_corners=target_corners,
-                size=size,
-                p_arms=p_arms,
-                y_obj=y_obj,
-                converges=pred.converges,
-                config=config,
-            )
-    return Move(
-        push=PushPlan(y_obj=y_obj, p_obj=p_obj),
-        prediction=prediction,
-        pushers=assign_pushers(H_IO=H_IO, p_obj=p_obj, p_arms=p_arms),
-        turn=turn,
-    )
+    return move

@@ -4,12 +4,17 @@
 keeps the phase clock (which runs only while every feature is seen: when
 one is lost the arms hold still and the phase waits, P2 sec. V), follows a
 zoom of the cameras, gives up in WAIT when the features are never seen
-and in any phase when they stay lost for ``features_lost_timeout``, and
-calls the step of the current phase from ``STEPS``. Every hand-over
+and in any phase when they stay lost for ``features_lost_timeout``,
+answers a move of the camera (``park.camera_move``), lets the approach
+go on from where the box was last seen while an arm hides it
+(``box_as_last_seen``), and calls the step
+of the current phase from ``STEPS``. Every hand-over
 is checked against ``phases.TRANSITIONS``.
 """
 
 import dataclasses as dc
+
+import numpy as np
 
 from push_servo.park.approach import (
     move_step,
@@ -17,6 +22,7 @@ from push_servo.park.approach import (
     retreat_step,
     wait_step,
 )
+from push_servo.park.camera_move import follow_camera_move
 from push_servo.park.phases import (
     TERMINAL,
     TRANSITIONS,
@@ -29,6 +35,7 @@ from push_servo.park.phases import (
 from push_servo.park.push_phase import push_step
 from push_servo.park.top_plane import plane_after_zoom, zoom_depth_scale
 from push_servo.park.turn_phase import turn_step
+from push_servo.pushing.polar_state import apply_homography
 
 
 def _stay(frame: Frame, state: SupervisorState, setup: Setup):
@@ -73,13 +80,44 @@ def follow_zoom(state: SupervisorState, *, zoom: float) -> None:
     state.plane_scale = zoom
 
 
+BOX_STILL = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
+"""Phases in which nothing touches the box: it is where it was last seen."""
+
+
+def box_as_last_seen(frame: Frame, state: SupervisorState) -> Frame:
+    """The frame with the box where it was last seen in both images, when
+    an arm hides it during the approach (``BOX_STILL``: nothing touches
+    the box, so it has not moved; a zoom since is carried by the target
+    transfer, which for a change of the intrinsics maps every image point
+    exactly). Other frames are returned as they are."""
+    if (
+        state.phase not in BOX_STILL
+        or frame.stereo_box_ok
+        or not all(frame.markers_valid)
+        or not np.all(np.isfinite(state.seen_corners))
+    ):
+        return frame
+    left, right = state.seen_corners, state.seen_corners_right
+    if frame.transfer is not None:
+        M = np.asarray(frame.transfer) @ np.linalg.inv(state.seen_transfer)
+        left = apply_homography(H=M, p=left)
+        right = apply_homography(H=M, p=right)
+    return dc.replace(
+        frame, corners_left=left, corners_right=right, box_valid=(True, True)
+    )
+
+
 def advance(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> SupervisorState:
     """The supervisor's state after the update at ``frame.t``."""
     state = state.copy()
     config = setup.config
-    ok = frame.features_ok
+    frame = box_as_last_seen(frame, state)
+    # A plan (WAIT) fits the top plane from both images.
+    ok = frame.features_ok and (
+        frame.stereo_box_ok or state.phase != Phase.WAIT
+    )
     dt = frame.t - state.t_last
     if state.enabled:
         state.clock += dt
@@ -88,7 +126,7 @@ def advance(
     phase = state.phase
     if phase != Phase.WAIT:
         follow_zoom(state, zoom=frame.zoom)
-    first = state.pushes == 0 and not state.turned
+    first = state.moves == 0
     never_seen = phase == Phase.WAIT and first
     state.lost_time = 0.0 if ok else state.lost_time + dt
     if never_seen and not ok and frame.t > config.wait_timeout:
@@ -102,6 +140,9 @@ def advance(
         phase = Phase.FAILED  # The arms already hold still.
         state.outcome = Outcome.FEATURES_LOST
     elif ok and phase not in TERMINAL:
+        moved = follow_camera_move(frame, state, setup)
+        if moved is not None:
+            return dc.replace(state, phase=moved)
         state, phase = STEPS[phase](frame, state, setup)
         if phase != state.phase and phase not in TRANSITIONS[state.phase]:
             raise RuntimeError(

@@ -192,7 +192,9 @@ def _pushing(bench) -> SupervisorState:
 def test_a_stall_ends_the_push_and_the_episode_fails():
     bench = Bench()
     state = _pushing(bench)
-    stuck = [30.0, 0.0, 0.2]  # no progress
+    # No progress since the plan (a stall with progress plans again:
+    # test_park_replan).
+    stuck = [state.move_rho + 1.0, 0.0, state.move_phi + 0.01]
     start = state.clock
     state, visited = _run_from(bench, state, polar_state=stuck)
     assert visited[:2] == [Phase.RETREAT, Phase.FAILED]

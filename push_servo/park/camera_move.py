@@ -1,0 +1,117 @@
+"""A move of the stereo head during the task, seen from the images.
+
+The box moves at most a few pixels per camera frame (``max_push_speed_px``
+is 40 px/s, 1.6 px at 25 Hz; a turn at 8 deg/s moves a corner 200 px from
+the centre by 1.1 px), and while a feature is lost the arms hold still, so
+the box stays where it was. When the box's top corners all jump by more
+than ``CAMERA_JUMP_PX`` between two frames in which it is seen, the
+camera moved (a zoom, which the target transfer measures, is told apart
+by its change of scale). Everything the supervisor keeps in the nominal
+3-D frame of the left camera (the top plane, the waypoints, the desired
+points) is then stale:
+
+- without fiducials the goal is only defined in the old image: the arms
+  hold where they are and the episode ends, "camera moved: goal no longer
+  defined" (parking in the old image would park the box elsewhere on the
+  table);
+- with fiducials the target transfer already carries the goal into the
+  new view (``phases.target_in_view``): the supervisor re-fits the top
+  plane, holds each desired point where its marker is seen now, backs the
+  fingertips off the faces and plans again from the new image (WAIT).
+
+P2 sec. III-F shows the stereo servo recovering from such a change of the
+extrinsics; this is the same recovery carried into parking.
+"""
+
+import numpy as np
+
+from push_servo.park.approach import hold_here, start_retreat
+from push_servo.park.phases import (
+    TERMINAL,
+    Frame,
+    Outcome,
+    Phase,
+    Setup,
+    SupervisorState,
+)
+from push_servo.park.top_plane import fit_top_plane
+
+CAMERA_JUMP_PX = 15.0
+"""The jump (px) of every box corner in one frame that only a move of the
+camera explains (the module note)."""
+
+
+def camera_jumped(*, corners_then, corners_now, jump_px=CAMERA_JUMP_PX):
+    """Whether every point (box corners, markers; (n, 2)) moved by more
+    than ``jump_px`` (px)."""
+    then = np.asarray(corners_then, float).reshape(-1, 2)
+    now = np.asarray(corners_now, float).reshape(-1, 2)
+    if not (np.all(np.isfinite(then)) and np.all(np.isfinite(now))):
+        return False
+    return bool(np.all(np.linalg.norm(now - then, axis=1) > jump_px))
+
+
+def explained_by_zoom(*, corners_then, corners_now, scale, centre) -> bool:
+    """Whether the corners' jump is a zoom by ``scale`` about the (nominal)
+    principal point ``centre``, to within ``CAMERA_JUMP_PX``."""
+    then = np.asarray(corners_then, float).reshape(-1, 2)
+    now = np.asarray(corners_now, float).reshape(-1, 2)
+    zoomed = centre + scale * (then - centre)
+    return bool(np.all(np.linalg.norm(now - zoomed, axis=1) < CAMERA_JUMP_PX))
+
+
+def follow_camera_move(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> Phase | None:
+    """Checks the frame against the last one with the box in both images
+    and answers a move of the camera (module note): the new phase, or
+    None when the camera did not move. Updates the remembered corners."""
+    if not frame.stereo_box_ok:
+        return None  # Checked once the top plane can be fitted again.
+    then = np.vstack([state.seen_corners, state.seen_markers])
+    now = np.vstack([frame.corners_left, frame.markers])
+    zoom_then = state.seen_zoom
+    state.seen_corners = np.asarray(frame.corners_left, float).copy()
+    state.seen_corners_right = np.asarray(frame.corners_right, float).copy()
+    state.seen_markers = np.asarray(frame.markers, float).copy()
+    state.seen_transfer = (
+        np.eye(3) if frame.transfer is None else np.array(frame.transfer)
+    )
+    state.seen_zoom = frame.zoom
+    phase = state.phase
+    if phase == Phase.WAIT and state.moves == 0 or phase in TERMINAL:
+        return None  # Nothing planned from the old view yet, or over.
+    if not camera_jumped(corners_then=then, corners_now=now):
+        return None
+    if zoom_then > 0.0 and explained_by_zoom(
+        corners_then=then,
+        corners_now=now,
+        scale=frame.zoom / zoom_then,
+        centre=setup.models.rig.K_l[:2, 2],
+    ):
+        return None  # A zoom: ``steps.follow_zoom`` carries it.
+    state.camera_moves += 1
+    if frame.transfer is None:
+        hold_here(frame, state, setup)
+        state.outcome = Outcome.CAMERA_MOVED
+        return Phase.FAILED
+    plane, _ = fit_top_plane(
+        rig=setup.models.rig,
+        corners_left=frame.corners_left,
+        corners_right=frame.corners_right,
+    )
+    state.plane_n, state.plane_d = plane.n, plane.d
+    state.plane_scale = frame.zoom
+    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+        arm.pd = np.asarray(p, float).copy()
+        arm.vd = np.zeros(3)
+        arm.p1 = arm.pd.copy()
+    state.replan = True
+    state.turning = False
+    state.turned = False
+    state.reset_stall()
+    state.settle = 0.0
+    if phase == Phase.WAIT:
+        return Phase.WAIT
+    _, phase = start_retreat(frame, state, setup)
+    return phase

@@ -1,0 +1,239 @@
+"""Re-planning (issue 14): after a stalled push that made progress, after
+a move of the camera, and the approach going on while an arm hides the
+box. On synthetic frames, without a simulation."""
+
+import dataclasses as dc
+
+import numpy as np
+from park_test_helpers import Bench
+
+from push_servo.park.approach import made_progress
+from push_servo.park.camera_move import camera_jumped, explained_by_zoom
+from push_servo.park.phases import Outcome, Phase, initial_state
+from push_servo.park.steps import advance
+from push_servo.scene.scenario import Scenario
+
+START = (0.52, 0.02, 93.0)
+
+
+def _step(bench, state, *, t, pose=START, polar_state=None, **frame_kw):
+    frame = bench.frame(
+        t=t,
+        pose=pose,
+        plan=state.plan if state.push_plan() else None,
+        polar_state=polar_state,
+        markers_W=bench.tracked_markers_W(state=state, t=t),
+    )
+    frame = dc.replace(frame, **frame_kw)
+    return advance(frame, state, bench.setup)
+
+
+def _until(bench, state, done, *, t_max, pose=START, polar=None, **kw):
+    """Steps at the camera rate until ``done(state)``; ``polar(state, t)``
+    scripts the polar state in PUSH. Returns the state and the phases
+    visited."""
+    t = state.t_last
+    visited = [state.phase]
+    while not done(state) and t < t_max:
+        t += bench.setup.period
+        x = polar(state, t) if polar and state.phase == Phase.PUSH else None
+        state = _step(bench, state, t=t, pose=pose, polar_state=x, **kw)
+        if state.phase != visited[-1]:
+            visited.append(state.phase)
+    return state, visited
+
+
+def _in_push(bench):
+    state, _ = _until(
+        bench, initial_state(), lambda s: s.phase == Phase.PUSH, t_max=30.0
+    )
+    assert state.phase == Phase.PUSH
+    return state
+
+
+def test_the_plan_remembers_the_image_errors_it_started_from():
+    bench = Bench()
+    state = _step(bench, initial_state(), t=0.04)
+    assert state.phase == Phase.ABOVE
+    # The default start is ~0.22 m from the goal: tens of pixels.
+    assert 20.0 < state.move_rho < 200.0
+    assert 0.0 <= state.move_phi < np.radians(10.0)
+
+
+def test_a_stalled_push_that_made_progress_plans_again():
+    bench = Bench()
+    state = _in_push(bench)
+    rho0 = state.move_rho
+    t_push = state.t_last
+
+    def polar(s, t):
+        # rho falls by 20 px over 2 s, then stays: the push stalls.
+        rho = rho0 - 10.0 * min(t - t_push, 2.0)
+        return [rho, 0.0, 0.05]
+
+    state, visited = _until(
+        bench,
+        state,
+        lambda s: s.phase in (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
+        t_max=t_push + 30.0,
+        polar=polar,
+    )
+    assert visited[:4] == [Phase.PUSH, Phase.RETREAT, Phase.WAIT, Phase.LIFT]
+    assert state.moves == 2 and state.pushes == 2
+
+
+def test_a_stalled_push_without_progress_still_fails():
+    bench = Bench()
+    state = _in_push(bench)
+    stuck = [state.move_rho + 1.0, 0.0, state.move_phi + 0.01]
+    state, visited = _until(
+        bench,
+        state,
+        lambda s: s.phase in (Phase.WAIT, Phase.FAILED),
+        t_max=state.t_last + 30.0,
+        polar=lambda s, t: stuck,
+    )
+    assert visited == [Phase.PUSH, Phase.RETREAT, Phase.FAILED]
+    assert state.outcome == Outcome.PUSH_STALLED
+
+
+def test_progress_is_measured_against_the_plan():
+    state = initial_state()
+    state.move_rho, state.move_phi = 50.0, 0.2
+    state.best_rho, state.best_phi = 46.0, 0.19
+    assert not made_progress(state)
+    state.best_rho = 44.0
+    assert made_progress(state)
+    state.best_rho, state.best_phi = 50.0, 0.2 - np.radians(2.5)
+    assert made_progress(state)
+
+
+def test_the_approach_goes_on_while_an_arm_hides_the_box():
+    bench = Bench()
+    state, _ = _until(
+        bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
+    )
+    hidden = dict(
+        box_valid=(False, False),
+        corners_left=np.full((4, 2), np.nan),
+        corners_right=np.full((4, 2), np.nan),
+    )
+    state, visited = _until(
+        bench,
+        state,
+        lambda s: s.phase in (Phase.PUSH, Phase.FAILED),
+        t_max=state.t_last + 20.0,
+        **hidden,
+    )
+    # The box is needed again only once the push starts (it is not
+    # touched before): up to contact, the approach moves from where it
+    # was last seen, and the features count as seen.
+    assert visited == [Phase.ABOVE, Phase.DOWN, Phase.CONTACT, Phase.PUSH]
+    assert state.enabled
+    # In the push the box must be seen: the arms hold.
+    t = state.t_last + bench.setup.period
+    held = _step(bench, state, t=t, **hidden)
+    assert not held.enabled and held.phase == Phase.PUSH
+
+
+def test_the_box_in_the_left_image_is_enough_to_push():
+    bench = Bench()
+    state = _in_push(bench)
+    t = state.t_last + bench.setup.period
+    frame_kw = dict(box_valid=(True, False))
+    later = _step(bench, state, t=t, **frame_kw)
+    assert later.enabled and later.phase == Phase.PUSH
+    # Before the first plan both images are needed (the top plane).
+    waiting = _step(bench, initial_state(), t=0.04, **frame_kw)
+    assert waiting.phase == Phase.WAIT and not waiting.enabled
+
+
+def _moved_bench(*, turn_deg=6.0, shift=(0.0, 0.03, 0.0)) -> Bench:
+    """The default bench with its head turned about the vertical and
+    shifted (the same box, arms and target image)."""
+    scenario = Scenario()
+    head = scenario.stereo_head
+    look = np.asarray(head.look_at, float) - head.position
+    c, s = np.cos(np.radians(turn_deg)), np.sin(np.radians(turn_deg))
+    look = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ look
+    position = np.asarray(head.position, float) + shift
+    scenario.stereo_head = dc.replace(
+        head, position=position.tolist(), look_at=(position + look).tolist()
+    )
+    return Bench(scenario=scenario)
+
+
+def test_a_camera_move_without_fiducials_ends_camera_moved():
+    bench = Bench()
+    state = _in_push(bench)
+    moved = _moved_bench()
+    t = state.t_last + bench.setup.period
+    frame = moved.frame(
+        t=t,
+        pose=START,
+        plan=state.plan,
+        markers_W=bench.tracked_markers_W(state=state, t=t),
+    )
+    assert camera_jumped(
+        corners_then=np.vstack([state.seen_corners, state.seen_markers]),
+        corners_now=np.vstack([frame.corners_left, frame.markers]),
+    )
+    after = advance(frame, state, bench.setup)
+    assert after.phase == Phase.FAILED
+    assert after.outcome == Outcome.CAMERA_MOVED
+    assert after.camera_moves == 1
+    # The arms hold where their markers are seen now.
+    for p, arm in zip(frame.p_ClT, after.arms, strict=True):
+        np.testing.assert_allclose(arm.p1, p)
+        np.testing.assert_allclose(arm.p0, p)
+
+
+def test_a_camera_move_with_fiducials_backs_off_and_plans_again():
+    bench = Bench()
+    state = _in_push(bench)
+    moved = _moved_bench()
+    t = state.t_last + bench.setup.period
+    markers = bench.tracked_markers_W(state=state, t=t)
+    frame = moved.frame(t=t, pose=START, plan=state.plan, markers_W=markers)
+    # A transfer (fiducials seen) that is no zoom: the jump is a move.
+    after = advance(dc.replace(frame, transfer=np.eye(3)), state, moved.setup)
+    assert after.phase == Phase.RETREAT and after.replan
+    assert after.camera_moves == 1
+    # The retreat starts where the markers are seen in the new view.
+    for p, arm in zip(frame.p_ClT, after.arms, strict=True):
+        np.testing.assert_allclose(arm.p0, p)
+    state, visited = _until(
+        moved,
+        after,
+        lambda s: s.phase in (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
+        t_max=t + 10.0,
+        transfer=np.eye(3),
+    )
+    assert visited == [Phase.RETREAT, Phase.WAIT, Phase.LIFT]
+    assert not state.replan
+
+
+def test_a_zoom_is_not_a_camera_move():
+    rng = np.random.default_rng(3)
+    then = rng.uniform(100, 500, (4, 2))
+    centre = np.array([320.0, 240.0])
+    now = centre + 1.3 * (then - centre)
+    assert camera_jumped(corners_then=then, corners_now=now)
+    assert explained_by_zoom(
+        corners_then=then, corners_now=now, scale=1.3, centre=centre
+    )
+    shifted = now + [30.0, 0.0]
+    assert not explained_by_zoom(
+        corners_then=then, corners_now=shifted, scale=1.3, centre=centre
+    )
+    # The box moving a few pixels is not a jump.
+    assert not camera_jumped(corners_then=then, corners_now=then + 3.0)
+
+
+def test_a_knocked_box_is_not_a_camera_move():
+    bench = Bench()
+    state = _in_push(bench)
+    t = state.t_last + bench.setup.period
+    knocked = (START[0] + 0.1, START[1] + 0.05, START[2] + 10.0)
+    after = _step(bench, state, t=t, pose=knocked)
+    assert after.camera_moves == 0 and after.phase == Phase.PUSH

@@ -1,0 +1,114 @@
+"""The planner's turn search (issue 14): the smallest turn in place after
+which one push is predicted to park the box."""
+
+import math
+
+import numpy as np
+import pytest
+from park_test_helpers import Bench
+
+from push_servo.park.phases import polar_gains
+from push_servo.park.planner import (
+    TURN_SEARCH_DEG,
+    TURN_SEARCH_STEP,
+    Move,
+    Refused,
+    plan,
+    search_turn,
+)
+from push_servo.pushing.box_rotation import turned_corners
+from push_servo.pushing.polar_state import object_homography
+
+# The default goal (0.74, 0, 90), the box 0.12 m short of it and turned
+# 70 deg: one push cannot park it.
+POSE = (0.62, 0.0, 20.0)
+
+
+def _plan(bench, corners, *, may_turn):
+    size = bench.size[:2]
+    markers = bench.frame(t=0.0, pose=POSE).markers
+    return plan(
+        corners=corners,
+        H_IO=object_homography(corners=corners, size=size),
+        target_corners=bench.models.target_corners,
+        p_arms=markers,
+        size=size,
+        gains=polar_gains(bench.setup.config),
+        config=bench.setup.config,
+        may_turn=may_turn,
+    )
+
+
+def _rules(bench):
+    config = bench.setup.config
+    return dict(
+        gains=polar_gains(config),
+        size=bench.size[:2],
+        mu=config.mu,
+        delta_gamma=math.radians(config.delta_gamma_deg),
+        max_lever=None,
+    )
+
+
+def test_the_search_finds_the_smallest_turn_that_parks():
+    bench = Bench()
+    size = bench.size[:2]
+    corners, _ = bench.corners(pose=POSE)
+    H_IO = object_homography(corners=corners, size=size)
+    markers = bench.frame(t=0.0, pose=POSE).markers
+    direct = _plan(bench, corners, may_turn=False)
+    assert isinstance(direct, Refused) or direct.prediction[0] < 0.5
+    found = search_turn(
+        H_IO=H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=markers,
+        size=size,
+        config=bench.setup.config,
+        rules=_rules(bench),
+    )
+    assert found is not None
+    turn, push, verdict = found
+    assert verdict[0] > 0.5
+    assert 0.0 < turn.angle <= math.radians(TURN_SEARCH_DEG)
+    # Planned again on the image of the turned box, one push parks it.
+    after = turned_corners(H_IO=H_IO, size=size, angle=turn.sense * turn.angle)
+    again = _plan(bench, after, may_turn=False)
+    assert isinstance(again, Move) and again.prediction[0] > 0.5
+    # No smaller turn of the grid does.
+    for deg in range(TURN_SEARCH_STEP, round(math.degrees(turn.angle)), 15):
+        for sense in (1, -1):
+            smaller = turned_corners(
+                H_IO=H_IO, size=size, angle=math.radians(sense * deg)
+            )
+            move = _plan(bench, smaller, may_turn=False)
+            assert isinstance(move, Refused) or move.prediction[0] < 0.5
+    # The couple turns the box the way searched: no push's torque about
+    # the centre has the other sign (the middle one has none).
+    torques = (
+        turn.sense
+        * np.cross(
+            np.c_[turn.points, np.zeros(2)], np.c_[turn.inward, np.zeros(2)]
+        )[:, 2]
+    )
+    assert np.all(torques >= 0.0) and np.any(torques > 0.0)
+
+
+def test_the_planner_turns_first_when_one_push_cannot_park():
+    bench = Bench()
+    corners, _ = bench.corners(pose=POSE)
+    move = _plan(bench, corners, may_turn=True)
+    assert isinstance(move, Move) and move.turn is not None
+    # Right after a turn no second turn is planned.
+    assert _plan(bench, corners, may_turn=False).turn is None
+
+
+def test_a_box_at_its_goal_is_turned_to_the_goal_heading():
+    bench = Bench()
+    goal = bench.scenario.box.goal
+    pose = (goal[0], goal[1], goal[2] + 25.0)
+    corners, _ = bench.corners(pose=pose)
+    move = _plan(bench, corners, may_turn=True)
+    assert isinstance(move, Move) and move.turn is not None
+    # The exact turn, not the 15 deg grid's (perspective: within 1 deg).
+    assert math.degrees(move.turn.angle) == pytest.approx(25.0, abs=1.0)
+    assert move.prediction[0] > 0.5

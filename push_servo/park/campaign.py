@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from push_servo.park.phases import OUTCOME_TEXT, Outcome
+from push_servo.park.wide_distribution import draw_wide
 from push_servo.scene.scenario import CampaignConfig, Scenario
 
 _DEFAULT = CampaignConfig()
@@ -107,7 +108,7 @@ def draw_default(
 
 
 # campaign.kind -> draw(seed=, base=, config=) -> (scenario, drawn).
-DISTRIBUTIONS = {"default": draw_default}
+DISTRIBUTIONS = {"default": draw_default, "wide": draw_wide}
 
 
 def failure_reason(report: dict) -> str | None:
@@ -160,5 +161,6 @@ _SUPERVISOR_FAILURES = {
         Outcome.REFUSED,
         Outcome.FEATURES_LOST,
         Outcome.APPROACH_BLOCKED,
+        Outcome.CAMERA_MOVED,
     )
 }

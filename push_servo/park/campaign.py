@@ -15,6 +15,9 @@ distribution ``base.campaign`` names (``CampaignConfig.kind``, one of
   (``ControllerConfig``: 5 % rig, 20 % inertia, 10 deg rotation prior),
   drawn with the scenario's seed.
 
+``wide`` (issue 14, ``park.wide_distribution``): heads, boxes, goals and
+faults over the setups users would try, redrawn until fair.
+
 ``failure_reason(report)`` puts a failed episode in one class from what the
 report measured (ground truth is allowed here: it is the scorer).
 """

@@ -341,7 +341,10 @@ class CampaignConfig:
     ``bearing_deg``), its yaw ``U[-yaw_deg, yaw_deg]`` off; the stereo head
     moves by up to ``head_shift_m`` (uniform in a ball), turns by up to
     ``head_turn_deg`` (and rolls by as much) and its focal length is
-    scaled by ``U[focal_scale]``. Each episode draws from its seed."""
+    scaled by ``U[focal_scale]``. ``wide`` (issue 14) draws heads, boxes,
+    goals and faults over users' setups from its own ranges
+    (``park.wide_distribution.WideRanges``; the other fields are unused).
+    Each episode draws from its seed."""
 
     kind: str = "default"
     offset_m: list[float] = dc.field(default_factory=lambda: [0.10, 0.30])

@@ -262,6 +262,22 @@ def start_retreat(
     return state, Phase.RETREAT
 
 
+def worth_another_move(frame: Frame, setup: Setup) -> bool:
+    """Whether the error left after a stalled push is one another move can
+    take: ``rho`` above ``terminal_rho_px`` (below it P1's law is already
+    in its last, turning part, and a new approach would end no nearer) or
+    ``|phi|`` above twice ``turn_tol_deg`` (a turn in place can take it).
+    """
+    config = setup.config
+    x = frame.polar_state
+    if not np.all(np.isfinite(x)):
+        return False
+    return (
+        float(x[0]) > config.terminal_rho_px
+        or abs(np.degrees(float(x[2]))) > 2.0 * config.turn_tol_deg
+    )
+
+
 def made_progress(state: SupervisorState) -> bool:
     """Whether the push since the last plan brought the box nearer its
     goal in the image: the best ``rho`` of the push (its stall monitor's)
@@ -276,9 +292,9 @@ def retreat_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
     """RETREAT: once back, DONE; after a turn, WAIT to plan the push; after
-    a stalled push that made progress (``made_progress``), WAIT to plan
-    again from the new image (turn, push, re-plan); after one that made
-    none, FAILED."""
+    a stalled push that made progress (``made_progress``) and left an
+    error another move can take (``worth_another_move``), WAIT to plan
+    again from the new image (turn, push, re-plan); else FAILED."""
     if not segments_done(state, margin=0.0):
         return state, Phase.RETREAT
     state = state.copy()
@@ -292,7 +308,7 @@ def retreat_step(
         state.settle = 0.0
         return state, Phase.WAIT
     if state.stalled:
-        if made_progress(state):
+        if made_progress(state) and worth_another_move(frame, setup):
             state.reset_stall()
             state.settle = 0.0
             return state, Phase.WAIT

@@ -84,6 +84,19 @@ BOX_STILL = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
 """Phases in which nothing touches the box: it is where it was last seen."""
 
 
+def features_seen(frame: Frame, phase: Phase) -> bool:
+    """Whether the frame shows what the phase needs: both markers in both
+    images always (the arms are servoed on them); the box in both images
+    for a plan (WAIT fits the top plane), none in RETREAT (the markers
+    move straight back along segments set at its start), else in the left
+    image (P1's law is monocular)."""
+    if phase == Phase.WAIT:
+        return frame.stereo_box_ok
+    if phase == Phase.RETREAT:
+        return all(frame.markers_valid)
+    return frame.features_ok
+
+
 def box_as_last_seen(frame: Frame, state: SupervisorState) -> Frame:
     """The frame with the box where it was last seen in both images, when
     an arm hides it during the approach (``BOX_STILL``: nothing touches
@@ -114,10 +127,7 @@ def advance(
     state = state.copy()
     config = setup.config
     frame = box_as_last_seen(frame, state)
-    # A plan (WAIT) fits the top plane from both images.
-    ok = frame.features_ok and (
-        frame.stereo_box_ok or state.phase != Phase.WAIT
-    )
+    ok = features_seen(frame, state.phase)
     dt = frame.t - state.t_last
     if state.enabled:
         state.clock += dt

@@ -30,13 +30,14 @@ def _step(bench, state, *, t, pose=START, polar_state=None, **frame_kw):
 
 def _until(bench, state, done, *, t_max, pose=START, polar=None, **kw):
     """Steps at the camera rate until ``done(state)``; ``polar(state, t)``
-    scripts the polar state in PUSH. Returns the state and the phases
+    scripts the polar state in PUSH and RETREAT. Returns the state and the phases
     visited."""
     t = state.t_last
     visited = [state.phase]
     while not done(state) and t < t_max:
         t += bench.setup.period
-        x = polar(state, t) if polar and state.phase == Phase.PUSH else None
+        scripted = state.phase in (Phase.PUSH, Phase.RETREAT)
+        x = polar(state, t) if polar and scripted else None
         state = _step(bench, state, t=t, pose=pose, polar_state=x, **kw)
         if state.phase != visited[-1]:
             visited.append(state.phase)
@@ -237,3 +238,46 @@ def test_a_knocked_box_is_not_a_camera_move():
     knocked = (START[0] + 0.1, START[1] + 0.05, START[2] + 10.0)
     after = _step(bench, state, t=t, pose=knocked)
     assert after.camera_moves == 0 and after.phase == Phase.PUSH
+
+
+def test_the_retreat_needs_only_the_markers():
+    bench = Bench()
+    state = _in_push(bench)
+    state, visited = _until(
+        bench,
+        state,
+        lambda s: s.phase == Phase.RETREAT,
+        t_max=state.t_last + 10.0,
+        polar=lambda s, t: [0.5, 0.0, 0.0],  # parked in the image
+    )
+    assert state.phase == Phase.RETREAT
+    hidden = dict(
+        box_valid=(False, False),
+        corners_left=np.full((4, 2), np.nan),
+        corners_right=np.full((4, 2), np.nan),
+    )
+    state, visited = _until(
+        bench,
+        state,
+        lambda s: s.phase in (Phase.DONE, Phase.FAILED),
+        t_max=state.t_last + 10.0,
+        **hidden,
+    )
+    assert visited == [Phase.RETREAT, Phase.DONE]
+    assert state.outcome == Outcome.PARKED
+
+
+def test_a_push_stalled_near_the_goal_is_not_redone():
+    # Progress made, but what is left (5 px, 1 deg) is the law's last part:
+    # a new approach would end no nearer, so the episode ends.
+    bench = Bench()
+    state = _in_push(bench)
+    state, visited = _until(
+        bench,
+        state,
+        lambda s: s.phase in (Phase.WAIT, Phase.FAILED),
+        t_max=state.t_last + 30.0,
+        polar=lambda s, t: [5.0, 0.0, np.radians(1.5)],
+    )
+    assert visited == [Phase.PUSH, Phase.RETREAT, Phase.FAILED]
+    assert state.outcome == Outcome.PUSH_STALLED

@@ -172,8 +172,9 @@ except KeyboardInterrupt:
 """
 
 
-def test_ctrl_c_stops_cleanly_and_keeps_finished_episodes(tmp_path):
-    out = tmp_path / "c"
+def _start_interrupted(out: Path, *, episodes: int) -> subprocess.Popen:
+    """The INTERRUPTED driver in its own session, once ``episodes`` are
+    written."""
     script = INTERRUPTED.format(tests=str(Path(__file__).parent), out=str(out))
     driver = subprocess.Popen(
         [sys.executable, "-c", script],
@@ -183,9 +184,15 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_episodes(tmp_path):
         text=True,
     )
     deadline = time.monotonic() + 120
-    while len(list(out.glob("episode_*.json"))) < 2:
+    while len(list(out.glob("episode_*.json"))) < episodes:
         assert time.monotonic() < deadline and driver.poll() is None
         time.sleep(0.2)
+    return driver
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_finished_episodes(tmp_path):
+    out = tmp_path / "c"
+    driver = _start_interrupted(out, episodes=2)
     time.sleep(0.5)
     # What a terminal's Ctrl-C does: SIGINT to the whole process group.
     os.killpg(driver.pid, signal.SIGINT)
@@ -206,18 +213,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_episodes(tmp_path):
 
 def test_sigterm_stops_the_workers_too(tmp_path):
     out = tmp_path / "t"
-    script = INTERRUPTED.format(tests=str(Path(__file__).parent), out=str(out))
-    driver = subprocess.Popen(
-        [sys.executable, "-c", script],
-        start_new_session=True,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    while len(list(out.glob("episode_*.json"))) < 1:
-        assert time.monotonic() < deadline and driver.poll() is None
-        time.sleep(0.2)
+    driver = _start_interrupted(out, episodes=1)
     # What kill or pkill does: SIGTERM to the driver alone.
     os.kill(driver.pid, signal.SIGTERM)
     _, stderr = driver.communicate(timeout=60)

@@ -63,17 +63,26 @@ def explained_by_zoom(*, corners_then, corners_now, scale, centre) -> bool:
 def follow_camera_move(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> Phase | None:
-    """Checks the frame against the last one with the box in both images
-    and answers a move of the camera (module note): the new phase, or
-    None when the camera did not move. Updates the remembered corners."""
-    if not frame.stereo_box_ok:
-        return None  # Checked once the top plane can be fitted again.
+    """Checks the frame against the last one with the box (left image) and
+    both markers seen and answers a move of the camera (module note): the
+    new phase, or None when the camera did not move. Updates what is
+    remembered of the last frames seen (the right image's corners only
+    from a frame that shows the box there too).
+
+    Between two such frames the box has not moved by more than it moves in
+    one frame: while one of them is lost the arms hold still (the phase
+    clock stops), so a jump across a loss is still a jump.
+    """
+    if not frame.features_ok:
+        return None
     then = np.vstack([state.seen_corners, state.seen_markers])
     now = np.vstack([frame.corners_left, frame.markers])
     zoom_then = state.seen_zoom
     state.seen_corners = np.asarray(frame.corners_left, float).copy()
-    state.seen_corners_right = np.asarray(frame.corners_right, float).copy()
     state.seen_markers = np.asarray(frame.markers, float).copy()
+    if frame.stereo_box_ok:
+        state.seen_corners_right = np.asarray(frame.corners_right, float)
+        state.seen_corners_right = state.seen_corners_right.copy()
     state.seen_transfer = (
         np.eye(3) if frame.transfer is None else np.array(frame.transfer)
     )
@@ -95,13 +104,14 @@ def follow_camera_move(
         hold_here(frame, state, setup)
         state.outcome = Outcome.CAMERA_MOVED
         return Phase.FAILED
-    plane, _ = fit_top_plane(
-        rig=setup.models.rig,
-        corners_left=frame.corners_left,
-        corners_right=frame.corners_right,
-    )
-    state.plane_n, state.plane_d = plane.n, plane.d
-    state.plane_scale = frame.zoom
+    if frame.stereo_box_ok:  # Else WAIT fits it again before the plan.
+        plane, _ = fit_top_plane(
+            rig=setup.models.rig,
+            corners_left=frame.corners_left,
+            corners_right=frame.corners_right,
+        )
+        state.plane_n, state.plane_d = plane.n, plane.d
+        state.plane_scale = frame.zoom
     for p, arm in zip(frame.p_ClT, state.arms, strict=True):
         arm.pd = np.asarray(p, float).copy()
         arm.vd = np.zeros(3)

@@ -168,10 +168,11 @@ class SupervisorState:
 
     Camera moves (``park.camera_move``): ``seen_corners``,
     ``seen_corners_right``, ``seen_markers``, ``seen_transfer`` and
-    ``seen_zoom``, the box's corners in both images, the markers (left)
-    and the target transfer (and its zoom)
-    at the last frame with the box seen in both (the approach also moves
-    from them while an arm hides the box, ``steps.box_as_last_seen``);
+    ``seen_zoom``: the box's left corners, the markers (left) and the
+    target transfer (and its zoom) at the last frame that showed the box
+    (left) and both markers, and the right corners at the last that showed
+    the box in both images (the approach also moves from them while an arm
+    hides the box, ``steps.box_as_last_seen``);
     ``camera_moves`` seen so far; ``replan`` once the retreat after one
     must plan again.
 

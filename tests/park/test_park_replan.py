@@ -14,6 +14,12 @@ from push_servo.park.steps import advance
 from push_servo.scene.scenario import Scenario
 
 START = (0.52, 0.02, 93.0)
+# A frame's changes that hide the box in both images.
+HIDDEN = dict(
+    box_valid=(False, False),
+    corners_left=np.full((4, 2), np.nan),
+    corners_right=np.full((4, 2), np.nan),
+)
 
 
 def _step(bench, state, *, t, pose=START, polar_state=None, **frame_kw):
@@ -30,8 +36,8 @@ def _step(bench, state, *, t, pose=START, polar_state=None, **frame_kw):
 
 def _until(bench, state, done, *, t_max, pose=START, polar=None, **kw):
     """Steps at the camera rate until ``done(state)``; ``polar(state, t)``
-    scripts the polar state in PUSH and RETREAT. Returns the state and the phases
-    visited."""
+    scripts the polar state in PUSH and RETREAT. Returns the state and the
+    phases visited."""
     t = state.t_last
     visited = [state.phase]
     while not done(state) and t < t_max:
@@ -114,17 +120,12 @@ def test_the_approach_goes_on_while_an_arm_hides_the_box():
     state, _ = _until(
         bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
     )
-    hidden = dict(
-        box_valid=(False, False),
-        corners_left=np.full((4, 2), np.nan),
-        corners_right=np.full((4, 2), np.nan),
-    )
     state, visited = _until(
         bench,
         state,
         lambda s: s.phase in (Phase.PUSH, Phase.FAILED),
         t_max=state.t_last + 20.0,
-        **hidden,
+        **HIDDEN,
     )
     # The box is needed again only once the push starts (it is not
     # touched before): up to contact, the approach moves from where it
@@ -133,7 +134,7 @@ def test_the_approach_goes_on_while_an_arm_hides_the_box():
     assert state.enabled
     # In the push the box must be seen: the arms hold.
     t = state.t_last + bench.setup.period
-    held = _step(bench, state, t=t, **hidden)
+    held = _step(bench, state, t=t, **HIDDEN)
     assert not held.enabled and held.phase == Phase.PUSH
 
 
@@ -251,17 +252,12 @@ def test_the_retreat_needs_only_the_markers():
         polar=lambda s, t: [0.5, 0.0, 0.0],  # parked in the image
     )
     assert state.phase == Phase.RETREAT
-    hidden = dict(
-        box_valid=(False, False),
-        corners_left=np.full((4, 2), np.nan),
-        corners_right=np.full((4, 2), np.nan),
-    )
     state, visited = _until(
         bench,
         state,
         lambda s: s.phase in (Phase.DONE, Phase.FAILED),
         t_max=state.t_last + 10.0,
-        **hidden,
+        **HIDDEN,
     )
     assert visited == [Phase.RETREAT, Phase.DONE]
     assert state.outcome == Outcome.PARKED
@@ -281,3 +277,28 @@ def test_a_push_stalled_near_the_goal_is_not_redone():
     )
     assert visited == [Phase.PUSH, Phase.RETREAT, Phase.FAILED]
     assert state.outcome == Outcome.PUSH_STALLED
+
+
+def test_the_box_hidden_in_one_image_while_turning_is_no_camera_move():
+    # The right image loses the box while the left still shows it and the
+    # arms go on; when the right sees it again, the box has moved on, and
+    # that is no jump: the comparison is with the last left frame.
+    bench = Bench()
+    state = _in_push(bench)
+    t = state.t_last
+    pose = np.array(START, float)
+    for k in range(40):  # 1.6 s, the box carried 8 cm and turned 8 deg
+        t += bench.setup.period
+        pose += [0.0, 0.002, 0.2]
+        right_hidden = k < 39
+        frame = bench.frame(
+            t=t,
+            pose=tuple(pose),
+            plan=state.plan,
+            markers_W=bench.tracked_markers_W(state=state, t=t)
+            + [0.0, 0.002 * (k + 1), 0.0],
+        )
+        if right_hidden:
+            frame = dc.replace(frame, box_valid=(True, False))
+        state = advance(frame, state, bench.setup)
+    assert state.camera_moves == 0

@@ -115,10 +115,20 @@ def test_progress_is_measured_against_the_plan():
     assert made_progress(state)
 
 
-def test_the_approach_goes_on_while_an_arm_hides_the_box():
+def test_the_arms_hold_over_a_hidden_box():
     bench = Bench()
     state, _ = _until(
         bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
+    )
+    t = state.t_last + bench.setup.period
+    held = _step(bench, state, t=t, **HIDDEN)
+    assert held.phase == Phase.ABOVE and not held.enabled
+
+
+def test_the_approach_goes_on_while_an_arm_hides_the_box():
+    bench = Bench()
+    state, _ = _until(
+        bench, initial_state(), lambda s: s.phase == Phase.DOWN, t_max=10.0
     )
     state, visited = _until(
         bench,
@@ -128,9 +138,9 @@ def test_the_approach_goes_on_while_an_arm_hides_the_box():
         **HIDDEN,
     )
     # The box is needed again only once the push starts (it is not
-    # touched before): up to contact, the approach moves from where it
-    # was last seen, and the features count as seen.
-    assert visited == [Phase.ABOVE, Phase.DOWN, Phase.CONTACT, Phase.PUSH]
+    # touched before): down and to contact, the approach moves from where
+    # it was last seen, and the features count as seen.
+    assert visited == [Phase.DOWN, Phase.CONTACT, Phase.PUSH]
     assert state.enabled
     # In the push the box must be seen: the arms hold.
     t = state.t_last + bench.setup.period

@@ -17,7 +17,8 @@ points) is then stale:
 - with fiducials the target transfer already carries the goal into the
   new view (``phases.target_in_view``): the supervisor re-fits the top
   plane, holds each desired point where its marker is seen now, backs the
-  fingertips off the faces and plans again from the new image (WAIT).
+  fingertips off the faces if they touch the box (TURN, PUSH; before,
+  they hold) and plans again from the new image (WAIT).
 
 P2 sec. III-F shows the stereo servo recovering from such a change of the
 extrinsics; this is the same recovery carried into parking.
@@ -36,6 +37,9 @@ from push_servo.park.phases import (
 )
 from push_servo.park.top_plane import fit_top_plane
 
+TOUCHING = (Phase.TURN, Phase.PUSH)
+"""The phases in which the fingertips touch the box: a camera move there
+backs them off the faces first (RETREAT)."""
 CAMERA_JUMP_PX = 15.0
 """The jump (px) of every box corner in one frame that only a move of the
 camera explains (the module note)."""
@@ -121,7 +125,11 @@ def follow_camera_move(
     state.turned = False
     state.reset_stall()
     state.settle = 0.0
-    if phase == Phase.WAIT:
+    if phase not in TOUCHING:
+        # Not touching the box: hold where the markers are seen and plan
+        # again (a retreat would take the fingertips down to push height).
+        hold_here(frame, state, setup)
+        state.replan = False
         return Phase.WAIT
     _, phase = start_retreat(frame, state, setup)
     return phase

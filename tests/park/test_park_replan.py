@@ -312,3 +312,21 @@ def test_the_box_hidden_in_one_image_while_turning_is_no_camera_move():
             frame = dc.replace(frame, box_valid=(True, False))
         state = advance(frame, state, bench.setup)
     assert state.camera_moves == 0
+
+
+def test_a_camera_move_over_the_box_holds_and_plans_again():
+    bench = Bench()
+    state, _ = _until(
+        bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
+    )
+    state, _ = _until(bench, state, lambda s: s.t_last > 0.6, t_max=5.0)
+    moved = _moved_bench()
+    t = state.t_last + bench.setup.period
+    markers = bench.tracked_markers_W(state=state, t=t)
+    frame = moved.frame(t=t, pose=START, markers_W=markers)
+    after = advance(dc.replace(frame, transfer=np.eye(3)), state, moved.setup)
+    # No retreat down to push height: hold where seen, then a new plan.
+    assert after.phase == Phase.WAIT and after.camera_moves == 1
+    for p, arm in zip(frame.p_ClT, after.arms, strict=True):
+        np.testing.assert_allclose(arm.p0, p)
+        np.testing.assert_allclose(arm.p1, p)

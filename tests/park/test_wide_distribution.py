@@ -9,12 +9,8 @@ import numpy as np
 import pytest
 
 from push_servo.park.campaign import campaign_scenario
-from push_servo.park.wide_distribution import (
-    HOME_MARKERS,
-    RANGES,
-    footprint,
-    setup_problem,
-)
+from push_servo.park.fair_setup import HOME_MARKERS, footprint, setup_problem
+from push_servo.park.wide_distribution import RANGES
 from push_servo.scene.scenario import CampaignConfig, Scenario
 from push_servo.scene.stereo_head import stereo_camera_poses
 

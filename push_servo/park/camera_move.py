@@ -29,6 +29,7 @@ import numpy as np
 from push_servo.park.approach import hold_here, start_retreat
 from push_servo.park.phases import (
     TERMINAL,
+    TOUCHING,
     Frame,
     Outcome,
     Phase,
@@ -37,9 +38,6 @@ from push_servo.park.phases import (
 )
 from push_servo.park.top_plane import fit_top_plane
 
-TOUCHING = (Phase.TURN, Phase.PUSH)
-"""The phases in which the fingertips touch the box: a camera move there
-backs them off the faces first (RETREAT)."""
 CAMERA_JUMP_PX = 15.0
 """The jump (px) of every box corner in one frame that only a move of the
 camera explains (the module note)."""
@@ -116,11 +114,6 @@ def follow_camera_move(
         )
         state.plane_n, state.plane_d = plane.n, plane.d
         state.plane_scale = frame.zoom
-    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
-        arm.pd = np.asarray(p, float).copy()
-        arm.vd = np.zeros(3)
-        arm.p1 = arm.pd.copy()
-    state.replan = True
     state.turning = False
     state.turned = False
     state.reset_stall()
@@ -129,7 +122,11 @@ def follow_camera_move(
         # Not touching the box: hold where the markers are seen and plan
         # again (a retreat would take the fingertips down to push height).
         hold_here(frame, state, setup)
-        state.replan = False
         return Phase.WAIT
+    # Back off the faces from where the markers are seen, then plan again.
+    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+        arm.pd = np.asarray(p, float).copy()
+        arm.vd = np.zeros(3)
+    state.replan = True
     _, phase = start_retreat(frame, state, setup)
     return phase

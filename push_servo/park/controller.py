@@ -33,7 +33,12 @@ from pydrake.systems.sensors import ImageRgba8U
 from push_servo.config_io import ConfigError
 from push_servo.control.nominal_arm import NominalServo
 from push_servo.control.visual_servo import SIDES, AddVisualServo
-from push_servo.park.phases import SupervisorModels, polar_gains
+from push_servo.park.phases import (
+    MOVES,
+    TOUCHING,
+    SupervisorModels,
+    polar_gains,
+)
 from push_servo.park.supervisor import PushSupervisor
 from push_servo.perception.box_detection import (
     BoxDetectionParams,
@@ -189,6 +194,8 @@ def _add_box_tracker(builder, *, feature, names, nominal):
             box_size=nominal.box_size,
             period=nominal.camera_period,
             offset=nominal.camera_offset + 0.001,
+            contact_phases=TOUCHING,
+            approach_phases=MOVES,
         )
     )
     builder.Connect(

@@ -102,7 +102,10 @@ OUTCOME_TEXT = {
 }
 """One line per outcome, for reports."""
 MOVES = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
-"""Phases that follow a straight minimum-jerk segment (``park.motion``)."""
+"""Phases that follow a straight minimum-jerk segment (``park.motion``);
+nothing touches the box in them."""
+TOUCHING = (Phase.TURN, Phase.PUSH)
+"""Phases in which the fingertips hold the box."""
 
 
 def _vector(shape, kind=float):

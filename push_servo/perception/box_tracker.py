@@ -38,10 +38,6 @@ from push_servo.pushing.polar_state import (
 MAX_PREDICTION_S = 3.0
 """The longest the box is predicted from the pushers (s): a contact that
 slips makes the prediction drift."""
-CONTACT_PHASES = (5, 6)
-"""``park.phases.Phase.TURN`` and ``PUSH`` (the fingertips hold the box)."""
-APPROACH_PHASES = (1, 2, 3, 4)
-"""``LIFT`` to ``CONTACT``: nothing touches the box (``steps.BOX_STILL``)."""
 
 
 def rigid_motion_2d(*, points_then, points_now):
@@ -99,14 +95,26 @@ class BoxContactTracker(LeafSystem):
     validity in the left and in the right image; all must hold);
     ``phase`` (1): the supervisor's. Out: the same corners and validity
     when the box is seen, the prediction (valid, ``predicted``
-    1.0) when it is hidden in contact, else the input's. Updated once per
+    1.0) when it is hidden in contact, else the input's. ``contact_phases``:
+    the supervisor's phases in which the fingertips hold the box;
+    ``approach_phases``: those in which nothing touches it yet. Updated once per
     camera frame (``period``, ``offset``: after the feature systems).
     """
 
-    def __init__(self, *, box_size, period: float, offset: float):
+    def __init__(
+        self,
+        *,
+        box_size,
+        period: float,
+        offset: float,
+        contact_phases,
+        approach_phases,
+    ):
         super().__init__()
         self.set_name("box_tracker")
         self._size = tuple(float(v) for v in box_size)
+        self._contact = frozenset(int(p) for p in contact_phases)
+        self._approach = frozenset(int(p) for p in approach_phases)
         self._in = {
             "box_corners": self.DeclareVectorInputPort("box_corners", 8),
             "box_valid": self.DeclareVectorInputPort("box_valid", 1),
@@ -141,7 +149,7 @@ class BoxContactTracker(LeafSystem):
         markers = np.asarray(self._in["markers"].Eval(context)).reshape(2, 2)
         markers_ok = bool(np.all(self._in["markers_valid"].Eval(context) > 0.5))
         phase = int(round(self._in["phase"].Eval(context)[0]))
-        contact = phase in CONTACT_PHASES
+        contact = phase in self._contact
         t = context.get_time()
         if valid:
             H_IO = object_homography(corners=corners, size=self._size)
@@ -152,7 +160,7 @@ class BoxContactTracker(LeafSystem):
                 H_OI = np.linalg.inv(H_IO)
                 x[19:23] = apply_homography(H=H_OI, p=markers).ravel()
             x[24], x[25] = t, phase
-        elif contact and markers_ok and x[25] in APPROACH_PHASES:
+        elif contact and markers_ok and int(x[25]) in self._approach:
             # Hidden since the approach: nothing has moved the box since it
             # was seen, and the fingertips touch it now.
             H_OI = np.linalg.inv(x[10:19].reshape(3, 3))

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from push_servo.park.phases import MOVES, TOUCHING, Phase
 from push_servo.perception.box_tracker import (
     MAX_PREDICTION_S,
     BoxContactTracker,
@@ -17,7 +18,8 @@ SIZE = (0.40, 0.30)
 H_IO = np.array([[600.0, 40.0, 320.0], [-30.0, 520.0, 240.0], [0.2, -0.3, 1.0]])
 MARKERS_OBJ = np.array([[-0.1, -0.17], [0.1, -0.17]])  # behind the -y face
 PERIOD = 0.04
-TURN, PUSH, DOWN, ABOVE = 5, 6, 3, 2
+TURN, PUSH, DOWN, ABOVE = Phase.TURN, Phase.PUSH, Phase.DOWN, Phase.ABOVE
+PHASES = dict(contact_phases=TOUCHING, approach_phases=MOVES)
 
 
 def _moved(angle, shift):
@@ -45,7 +47,9 @@ def test_rigid_motion_from_two_points():
 
 class _Bench:
     def __init__(self):
-        self.dut = BoxContactTracker(box_size=SIZE, period=PERIOD, offset=0.0)
+        self.dut = BoxContactTracker(
+            box_size=SIZE, period=PERIOD, offset=0.0, **PHASES
+        )
         self.context = self.dut.CreateDefaultContext()
         self.t = 0.0
 
@@ -128,6 +132,5 @@ def test_a_box_hidden_since_the_approach_is_where_it_was_seen():
 
 
 def test_it_names_itself():
-    assert BoxContactTracker(
-        box_size=SIZE, period=PERIOD, offset=0
-    ).get_name() == ("box_tracker")
+    dut = BoxContactTracker(box_size=SIZE, period=PERIOD, offset=0, **PHASES)
+    assert dut.get_name() == "box_tracker"

@@ -31,7 +31,6 @@ import numpy as np
 
 from push_servo.pushing.box_rotation import (
     couple_contacts,
-    heading_error,
     state_after_turn,
     turn_to_zero,
     turned_corners,
@@ -143,6 +142,31 @@ def assign_pushers(*, H_IO, p_obj, p_arms) -> tuple[int, int]:
     return (0, 1) if straight <= crossed else (1, 0)
 
 
+def couple_turn(
+    *, H_IO, size, p_arms, angle: float, slope: float, config: ParkConfig
+) -> TurnPlan | None:
+    """The turn in place by ``angle`` (rad, signed, object frame) with the
+    couple of ``box_rotation.couple_contacts``; None when no pair of faces
+    looks at the two arms."""
+    sense = 1 if angle > 0.0 else -1
+    couple = couple_contacts(
+        H_IO=H_IO,
+        size=size,
+        p_arms=p_arms,
+        sense=sense,
+        corner_margin=config.turn_corner_margin,
+    )
+    if couple is None:
+        return None
+    return TurnPlan(
+        points=couple.points,
+        inward=couple.inward,
+        sense=sense,
+        angle=abs(angle),
+        slope=slope,
+    )
+
+
 def plan_turn(
     *,
     H_IO,
@@ -170,22 +194,13 @@ def plan_turn(
     )
     if not wanted or degrees < config.turn_tol_deg:
         return None
-    sense = 1 if angle > 0.0 else -1
-    couple = couple_contacts(
+    return couple_turn(
         H_IO=H_IO,
         size=size,
         p_arms=p_arms,
-        sense=sense,
-        corner_margin=config.turn_corner_margin,
-    )
-    if couple is None:
-        return None
-    return TurnPlan(
-        points=couple.points,
-        inward=couple.inward,
-        sense=sense,
-        angle=abs(angle),
+        angle=angle,
         slope=slope,
+        config=config,
     )
 
 
@@ -227,15 +242,13 @@ def _verdict(pred) -> np.ndarray:
     )
 
 
-def _candidate_turns(*, H_IO, target, size, config):
+def _candidate_turns(*, H_IO, target, size, rho, config):
     """The turns ``search_turn`` tries (signed, rad), in order: the one
     that gives the goal heading (``turn_to_zero``) when the box is at the
-    goal already, then the grid, smallest first."""
+    goal already (``rho`` under ``rho_tol_px``), then the grid, smallest
+    first."""
     angles = []
-    x = state_after_turn(
-        H_IO=H_IO, target_corners=target, size=size, y_obj=[0, 1], angle=0.0
-    )
-    if x[0] < config.rho_tol_px:
+    if rho < config.rho_tol_px:
         angle, _ = turn_to_zero(
             H_IO=H_IO,
             target_corners=target,
@@ -260,59 +273,55 @@ def search_turn(
     is predicted to park it: the turn, that push and its verdict, or
     None."""
     target = np.asarray(target_corners, float).reshape(4, 2)
-    phi0 = heading_error(
-        corners=turned_corners(H_IO=H_IO, size=size, angle=0.0),
-        target_corners=target,
-        size=size,
-    )
+
+    def state(angle):  # rho, alpha, phi of the box turned by ``angle``
+        return state_after_turn(
+            H_IO=H_IO,
+            target_corners=target,
+            size=size,
+            y_obj=[0, 1],
+            angle=angle,
+        )
+
+    x0 = state(0.0)
     for angle in _candidate_turns(
-        H_IO=H_IO, target=target, size=size, config=config
+        H_IO=H_IO, target=target, size=size, rho=x0[0], config=config
     ):
-        sense = 1 if angle > 0.0 else -1
         corners = turned_corners(H_IO=H_IO, size=size, angle=angle)
-        H = object_homography(corners=corners, size=size)
         found = _push_move(
             corners=corners,
-            H_IO=H,
+            H_IO=object_homography(corners=corners, size=size),
             target_corners=target,
             p_arms=p_arms,
             config=config,
             rules=rules,
         )
-        phi = heading_error(corners=corners, target_corners=target, size=size)
-        x = state_after_turn(
-            H_IO=H, target_corners=target, size=size, y_obj=[0, 1], angle=0.0
-        )
+        x = state(angle)
         parked = (
             x[0] < config.rho_tol_px
-            and abs(math.degrees(phi)) < config.phi_tol_deg
+            and abs(math.degrees(x[2])) < config.phi_tol_deg
         )
         predicted = None if found is None else found[1]
         converges = predicted is not None and predicted.prediction.converges
         if not (parked or converges):
             continue
-        couple = couple_contacts(
+        sense = 1 if angle > 0.0 else -1
+        turn = couple_turn(
             H_IO=H_IO,
             size=size,
             p_arms=p_arms,
-            sense=sense,
-            corner_margin=config.turn_corner_margin,
+            angle=angle,
+            slope=math.copysign(1.0, sense * (x[2] - x0[2])),
+            config=config,
         )
-        if couple is None:
+        if turn is None:
             continue
-        turn = TurnPlan(
-            points=couple.points,
-            inward=couple.inward,
-            sense=sense,
-            angle=abs(angle),
-            slope=math.copysign(1.0, sense * (phi - phi0)),
-        )
         if converges:
             push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
             return turn, push, _verdict(predicted.prediction)
         # Parked by the turn alone: the push after it is never made (WAIT
         # ends the episode), so any plan will do: the couple's.
-        push = PushPlan(y_obj=-couple.inward[0], p_obj=couple.points)
+        push = PushPlan(y_obj=-turn.inward[0], p_obj=turn.points)
         return turn, push, np.array([1.0, 0.0, 0.0, 0.0])
     return None
 

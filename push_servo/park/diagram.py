@@ -43,11 +43,7 @@ LOG_PERIOD = 0.04
 def _goal_scenario(scenario: Scenario) -> Scenario:
     """The scene of the target: the box at its goal, arms at home, no
     occluder."""
-    return dc.replace(
-        scenario,
-        box=dc.replace(scenario.box, start=list(scenario.box.goal)),
-        occluder=dc.replace(scenario.occluder, start=0, stop=0),
-    )
+    return box_at(scenario=scenario, pose=scenario.box.goal)
 
 
 def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
@@ -63,30 +59,53 @@ def render_target_image(*, scenario: Scenario) -> ImageRgba8U:
     return copy
 
 
+def box_at(*, scenario: Scenario, pose) -> Scenario:
+    """The scene with the box standing at ``pose`` (x, y, yaw_deg), the
+    arms at home and no occluder."""
+    return dc.replace(
+        scenario,
+        box=dc.replace(scenario.box, start=list(pose)),
+        occluder=dc.replace(scenario.occluder, start=0, stop=0),
+    )
+
+
+def projected_at_start(*, scenario: Scenario, sides=("left",)) -> dict:
+    """The projected features of each camera side at t = 0 (no rendering,
+    no noise, the projected features' validity rules): side ->
+    ``ProjectedFrame``."""
+    scene_scenario = dc.replace(scenario, cameras_enabled=False)
+    builder = DiagramBuilder()
+    scene = AddScene(builder=builder, scenario=scene_scenario)
+    systems = {
+        side: AddProjectedFeatures(
+            builder=builder,
+            scene=scene,
+            scenario=scene_scenario,
+            side=side,
+            period=1.0,
+            offset=0.0,
+            pixel_noise_px=0.0,
+        )
+        for side in sides
+    }
+    root = builder.Build().CreateDefaultContext()
+    frames = {}
+    for side, system in systems.items():
+        context = system.GetMyContextFromRoot(root)
+        frames[side] = system.project(
+            query=system.GetInputPort("query_object").Eval(context),
+            X_WH=system.GetInputPort("X_WH").Eval(context),
+            t=0.0,
+        )
+    return frames
+
+
 def project_target(*, scenario: Scenario) -> TargetFeatures:
     """The target without rendering: the box top at its goal (arms at home)
     and the fiducials projected through the true left camera at t = 0,
     with the projected features' validity rules and no noise (raises
     TargetNotFound)."""
-    goal = dc.replace(_goal_scenario(scenario), cameras_enabled=False)
-    builder = DiagramBuilder()
-    scene = AddScene(builder=builder, scenario=goal)
-    left = AddProjectedFeatures(
-        builder=builder,
-        scene=scene,
-        scenario=goal,
-        side="left",
-        period=1.0,
-        offset=0.0,
-        pixel_noise_px=0.0,
-    )
-    diagram = builder.Build()
-    context = left.GetMyContextFromRoot(diagram.CreateDefaultContext())
-    frame = left.project(
-        query=left.GetInputPort("query_object").Eval(context),
-        X_WH=left.GetInputPort("X_WH").Eval(context),
-        t=0.0,
-    )
+    frame = projected_at_start(scenario=_goal_scenario(scenario))["left"]
     if frame.box_reason:
         raise TargetNotFound(
             "the goal pose does not put the box top in view of the left "

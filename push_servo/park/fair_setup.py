@@ -14,7 +14,6 @@ both images at t = 0, with the box at the start and at the goal. Ground
 truth is read here: this is the bench drawing a task, not the controller.
 """
 
-import dataclasses as dc
 import math
 
 import numpy as np
@@ -26,7 +25,7 @@ from push_servo.perception.projection import (
 )
 from push_servo.pushing.box_rotation import rotation_matrix
 from push_servo.pushing.polar_state import canonical_corners
-from push_servo.scene.scenario import OccluderConfig, Scenario
+from push_servo.scene.scenario import Scenario
 from push_servo.scene.stereo_head import (
     camera_configs,
     intrinsic_matrix,
@@ -159,43 +158,17 @@ def _detection_problem(*, scenario: Scenario) -> str:
     at the start and the arms at home, pass the detectors' rules in both
     images at t = 0 (the projected features' rules, which include a marker
     hidden by its own arm: from a steep head the flange hides it)."""
-    from pydrake.systems.framework import DiagramBuilder
-
-    from push_servo.perception.projected_features import AddProjectedFeatures
-    from push_servo.scene.builder import AddScene
+    from push_servo.park.diagram import box_at, projected_at_start
 
     for name, pose in (
         ("goal", scenario.box.goal),
         ("start", scenario.box.start),
     ):
-        at = dc.replace(
-            scenario,
-            box=dc.replace(scenario.box, start=list(pose)),
-            occluder=OccluderConfig(),
-            cameras_enabled=False,
+        frames = projected_at_start(
+            scenario=box_at(scenario=scenario, pose=pose),
+            sides=("left", "right"),
         )
-        builder = DiagramBuilder()
-        scene = AddScene(builder=builder, scenario=at)
-        sides = [
-            AddProjectedFeatures(
-                builder=builder,
-                scene=scene,
-                scenario=at,
-                side=side,
-                period=1.0,
-                offset=0.0,
-                pixel_noise_px=0.0,
-            )
-            for side in ("left", "right")
-        ]
-        root = builder.Build().CreateDefaultContext()
-        for side, system in zip(("left", "right"), sides, strict=True):
-            context = system.GetMyContextFromRoot(root)
-            frame = system.project(
-                query=system.GetInputPort("query_object").Eval(context),
-                X_WH=system.GetInputPort("X_WH").Eval(context),
-                t=0.0,
-            )
+        for side, frame in frames.items():
             reasons = [frame.box_reason] + [
                 r for _, r in frame.markers.values()
             ]

@@ -99,6 +99,20 @@ class AdaptiveGains:
     """Smallest singular value of J [m/rad] below which J^# is damped."""
     max_damping: float = 0.05
     """Damping of J^# [m/rad] at a singularity."""
+    elbow_joint: int | None = 3
+    """Index (velocity order) of the joint whose zero is the arm's
+    stretched-out singularity (iiwa joint 4; None: no elbow limit), see
+    ``elbow_limited_reference``."""
+    elbow_min_bend_deg: float = 15.0
+    """The bend the elbow keeps [deg]: a desired point out of reach stops
+    the tool at the edge of the workspace instead of taking the arm
+    through the straight-arm singularity (where the axis task's null-space
+    inverse and then the torques blow up). The tool-down reach of the
+    iiwa is 0.81-0.82 m at push heights with a bend of 13-21 deg."""
+    elbow_band_deg: float = 10.0
+    """Width of the band above ``elbow_min_bend_deg`` in which the limit
+    fades in [deg] (so qdot_r, and qddot_r by differencing, stay
+    continuous)."""
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -301,6 +315,60 @@ def visual_sliding_reference(
     return Xdot_sr, S_sdelta, int_S, int_tanh
 
 
+def elbow_limited_reference(
+    *,
+    J: np.ndarray,
+    q: np.ndarray,
+    q_nominal: np.ndarray,
+    v_task: np.ndarray,
+    qdot_1: np.ndarray,
+    N: np.ndarray,
+    gains: AdaptiveGains,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The tool point task under the elbow's bend limit: (qdot_1, N).
+
+    The bend ``b = s q_e`` of the elbow joint e (s the sign of its nominal
+    posture, the side the elbow bends to) may fall at most at the rate
+    ``K_p (b - b_min)`` (``b_min = elbow_min_bend_deg``; inside the limit
+    it must rise at ``K_p (b_min - b)``): a velocity damper, the classic
+    joint-limit task of the highest priority. The elbow's rate is ``qdot_e
+    = s max(s qdot_1[e], K_p (b_min - b))`` (``qdot_1 = J^# v_task``, the
+    free solution), the tool point task is solved in the other joints,
+    ``qdot_l = e qdot_e + (J P)^# (v_task - J e qdot_e)`` with ``P = I - e
+    e^T``, and the null-space projector of both is ``N_l = I - (J P)^# (J
+    P) - e e^T``. Where the damper does not bind, ``J qdot_l = v_task``
+    (the min-norm solution with its own elbow rate is the free one); where
+    it binds, the stretching part of ``v_task`` is not realised, so a
+    desired point out of reach stops the tool at the edge of the
+    workspace (P2 assumes a target inside it). The limited solution fades
+    in over ``elbow_band_deg`` above the limit: ``(1 - h) (qdot_1, N) + h
+    (qdot_l, N_l)``, h from 0 at ``b_min + band`` to 1 at ``b_min``, so
+    qdot_r stays continuous. Above the band the inputs are returned as
+    they are.
+    """
+    e = gains.elbow_joint
+    s = 1.0 if q_nominal[e] >= 0.0 else -1.0
+    bend = s * float(q[e])
+    b_min = math.radians(gains.elbow_min_bend_deg)
+    band = math.radians(gains.elbow_band_deg)
+    if bend >= b_min + band:
+        return qdot_1, N
+    h = min(1.0, (b_min + band - bend) / band)
+    qdot_e = s * max(s * float(qdot_1[e]), gains.K_p * (b_min - bend))
+    J_P = J.copy()
+    J_P[:, e] = 0.0
+    J_P_pinv, N_P = damped_pseudo_inverse(
+        J=J_P,
+        threshold=gains.singular_value_threshold,
+        max_damping=gains.max_damping,
+    )
+    qdot_l = J_P_pinv @ (v_task - J[:, e] * qdot_e)
+    qdot_l[e] += qdot_e
+    N_l = N_P.copy()
+    N_l[e, e] -= 1.0
+    return (1.0 - h) * qdot_1 + h * qdot_l, (1.0 - h) * N + h * N_l
+
+
 def redundant_joint_reference(
     *,
     J: np.ndarray,
@@ -338,6 +406,16 @@ def redundant_joint_reference(
         max_damping=gains.max_damping,
     )
     qdot_1 = J_pinv @ v_task
+    if gains.elbow_joint is not None:
+        qdot_1, N = elbow_limited_reference(
+            J=J,
+            q=q,
+            q_nominal=q_nominal,
+            v_task=v_task,
+            qdot_1=qdot_1,
+            N=N,
+            gains=gains,
+        )
     xy_F = R_WF[:, :2].T
     J_a = xy_F @ J_w
     w_a = xy_F @ (gains.K_axis * cross3(R_WF[:, 2], z_des_W))

@@ -8,6 +8,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
     FixedOffsetFrame,
+    JacobianWrtVariable,
     RevoluteJoint,
     RotationalInertia,
     SpatialInertia,
@@ -86,3 +87,26 @@ def add_chain(*, plant: MultibodyPlant):
         )
     )
     return instance, inertias
+
+
+P_FT = np.array([0.0, 0.0, 0.225])
+"""The tool point T in the iiwa's flange frame F (the tests' tool)."""
+
+
+def tool_kinematics(plant, instance, q, p_FT=P_FT):
+    """(J, J_w, R_WF, -g) of the iiwa's tool point at q: the translational
+    Jacobian of T, the angular one of F, F's orientation and the gravity
+    torques."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, instance, q)
+    F = plant.GetFrameByName("iiwa_flange", instance)
+    W = plant.world_frame()
+    J = plant.CalcJacobianTranslationalVelocity(
+        context, JacobianWrtVariable.kV, F, p_FT, W, W
+    )
+    J_w = plant.CalcJacobianAngularVelocity(
+        context, JacobianWrtVariable.kV, F, W, W
+    )
+    R_WF = F.CalcRotationMatrixInWorld(context).matrix()
+    g = -plant.CalcGravityGeneralizedForces(context)
+    return J, J_w, R_WF, g

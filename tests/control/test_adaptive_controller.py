@@ -3,7 +3,7 @@ way: dut, CreateDefaultContext, FixValue, discrete update, Eval."""
 
 import numpy as np
 import pytest
-from pydrake.multibody.tree import JacobianWrtVariable
+from control_arms import tool_kinematics as _kinematics
 
 from push_servo.control.adaptive_controller import (
     AdaptiveGains,
@@ -15,7 +15,6 @@ from push_servo.control.adaptive_controller import (
 )
 
 Q0 = np.array([0.0, 0.5, 0.0, -1.14, 0.0, 1.5, 0.0])  # tool points down
-P_FT = np.array([0.0, 0.0, 0.225])
 J_IMG = np.array(
     [[900.0, 50.0, 0.0], [-40.0, 950.0, 30.0], [0.0, 20.0, 1000.0]]
 )
@@ -33,22 +32,6 @@ def _fix_inputs(dut, context, *, q, v, X_s, valid, X_sd, Xdot_sd, J_img=J_IMG):
 def _tick(dut, context):
     """Runs the periodic discrete update and stores the result."""
     context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
-
-
-def _kinematics(plant, instance, q):
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, instance, q)
-    F = plant.GetFrameByName("iiwa_flange", instance)
-    W = plant.world_frame()
-    J = plant.CalcJacobianTranslationalVelocity(
-        context, JacobianWrtVariable.kV, F, P_FT, W, W
-    )
-    J_w = plant.CalcJacobianAngularVelocity(
-        context, JacobianWrtVariable.kV, F, W, W
-    )
-    R_WF = F.CalcRotationMatrixInWorld(context).matrix()
-    g = -plant.CalcGravityGeneralizedForces(context)
-    return J, J_w, R_WF, g
 
 
 @pytest.fixture

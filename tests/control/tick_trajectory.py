@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from push_servo.control.adaptive_controller import (
+    AdaptiveGains,
     AdaptiveVisualTorqueController,
 )
 from push_servo.scene.builder import MakeArmControlPlant
@@ -83,14 +84,18 @@ def _fix(dut, context, inputs: dict) -> None:
     dut.GetInputPort("J_img").FixValue(context, inputs["J_img"].ravel())
 
 
-def run_ticks(num_ticks: int = NUM_TICKS) -> dict[str, np.ndarray]:
-    """Runs ``dut`` over the scripted inputs; returns ``tau`` (per tick),
-    ``theta_hat`` and ``tracking`` (every ``STATE_EVERY`` ticks and at
-    the end)."""
+def run_ticks(
+    num_ticks: int = NUM_TICKS, gains: AdaptiveGains | None = None
+) -> dict[str, np.ndarray]:
+    """Runs ``dut`` (with ``gains``, default ``AdaptiveGains()``) over the
+    scripted inputs; returns ``tau`` (per tick), ``theta_hat`` and
+    ``tracking`` (every ``STATE_EVERY`` ticks and at the end)."""
     config = ArmConfig()
     plant = MakeArmControlPlant(arm_config=config)
     instance = plant.GetModelInstanceByName(config.name)
-    dut = AdaptiveVisualTorqueController(plant=plant, model_instance=instance)
+    dut = AdaptiveVisualTorqueController(
+        plant=plant, model_instance=instance, gains=gains
+    )
     h = dut.period
     rng = np.random.default_rng(13)
     segments = len(_POSTURES)

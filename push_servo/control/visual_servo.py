@@ -1,11 +1,12 @@
 """The visual servo of one arm: P2's chain from two marker pixels and the
 joint state to torques.
 
-:func:`AddVisualServo` adds, for one arm, the AND of the marker's two
-image valid flags, the arm's own forward kinematics of the tool point
-(:class:`ToolPointKinematics`, for the rotation estimate), the stereo
-visual space (:class:`StereoVisualSpace`, P2 sec. II: triangulation,
-visual position eq. 2-8, image Jacobian eq. 12, online R_ClW eq. 15) and
+:func:`AddVisualServo` adds, for one arm, the arm's own forward
+kinematics of the tool point (:class:`ToolPointKinematics`, for the
+rotation estimate and the monocular fix), the stereo visual space
+(:class:`StereoVisualSpace`, P2 sec. II: triangulation, visual position
+eq. 2-8, image Jacobian eq. 12, online R_ClW eq. 15; one image and the
+arm's motion while the other loses the marker) and
 the adaptive torque controller (:class:`AdaptiveVisualTorqueController`,
 P2 sec. III, eq. 19-27), optionally with an enable flag ANDed into the
 controller's ``X_s_valid``. It connects them and returns the ports left to
@@ -31,11 +32,6 @@ from push_servo.stereo.stereo_visual_space_system import (
 
 SIDES = ("left", "right")
 
-# The rotation update's period when ``estimate_rotation`` is false: after
-# its first sample (one pair, too few for a fit) it never runs again, so
-# R_ClW stays the rough prior.
-NO_ROTATION_UPDATE_PERIOD = 1e6
-
 
 @dc.dataclass
 class VisualServo:
@@ -46,7 +42,9 @@ class VisualServo:
     ``state`` to the arm's (q, qdot); ``X_sd`` (3, px) and ``Xdot_sd`` (3,
     px/s), the desired visual trajectory; ``enable`` (1; None unless asked
     for), which gates the servo with the stereo ``valid``. Outputs:
-    ``marker_valid`` (both images see the marker), ``p_ClT``, ``X_s``,
+    ``marker_valid`` (the tool point is known: a stereo or a monocular
+    fix), ``left_pixel`` (the marker in the left image, seen or
+    projected), ``p_ClT``, ``X_s``,
     ``R_ClW``, ``valid`` (of the stereo visual space) and ``tau``.
     """
 
@@ -60,6 +58,7 @@ class VisualServo:
     Xdot_sd: InputPort
     enable: InputPort | None
     marker_valid: OutputPort
+    left_pixel: OutputPort
     p_ClT: OutputPort
     X_s: OutputPort
     R_ClW: OutputPort
@@ -78,10 +77,9 @@ def AddVisualServo(
 ) -> VisualServo:
     """Adds the visual servo of ``arm`` (see the module docstring).
 
-    The systems are named ``{arm}_marker_valid``,
-    ``{arm}_tool_point_kinematics``, ``{arm}_stereo_visual_space``,
-    ``{arm}_servo_enable`` (with ``with_enable``) and
-    ``{arm}_adaptive_controller``.
+    The systems are named ``{arm}_tool_point_kinematics``,
+    ``{arm}_stereo_visual_space``, ``{arm}_servo_enable`` (with
+    ``with_enable``) and ``{arm}_adaptive_controller``.
 
     Args:
         builder: where to add them.
@@ -97,19 +95,14 @@ def AddVisualServo(
     n = arm.name
     if estimator is None:
         estimator = RotationEstimatorParams()
-    marker_valid = builder.AddSystem(AllValid(num_inputs=len(SIDES)))
-    marker_valid.set_name(f"{n}_marker_valid")
     kinematics = builder.AddSystem(ToolPointKinematics(plant=arm.plant))
     kinematics.set_name(f"{n}_tool_point_kinematics")
     stereo = builder.AddSystem(
         StereoVisualSpace(
             rig=nominal.rig,
             cameras=nominal.cameras,
-            period=(
-                nominal.camera_period
-                if nominal.estimate_rotation
-                else NO_ROTATION_UPDATE_PERIOD
-            ),
+            period=nominal.camera_period,
+            estimate_rotation=nominal.estimate_rotation,
             offset=nominal.camera_offset + 0.001,
             window_length=nominal.rotation_window,
             initial_R_ClW=arm.R_ClB_guess,
@@ -117,9 +110,6 @@ def AddVisualServo(
         )
     )
     stereo.set_name(f"{n}_stereo_visual_space")
-    builder.Connect(
-        marker_valid.get_output_port(), stereo.GetInputPort("pixel_valid")
-    )
     builder.Connect(kinematics.get_output_port(), stereo.GetInputPort("p_WT"))
     X_s_valid = stereo.GetOutputPort("valid")
     enable = None
@@ -153,7 +143,7 @@ def AddVisualServo(
         controller=controller,
         pixel={side: stereo.GetInputPort(f"{side}_pixel") for side in SIDES},
         pixel_valid={
-            side: marker_valid.get_input_port(i) for i, side in enumerate(SIDES)
+            side: stereo.GetInputPort(f"{side}_pixel_valid") for side in SIDES
         },
         state=(
             kinematics.get_input_port(),
@@ -162,7 +152,8 @@ def AddVisualServo(
         X_sd=controller.GetInputPort("X_sd"),
         Xdot_sd=controller.GetInputPort("Xdot_sd"),
         enable=enable,
-        marker_valid=marker_valid.get_output_port(),
+        marker_valid=stereo.GetOutputPort("valid"),
+        left_pixel=stereo.GetOutputPort("left_pixel_estimate"),
         p_ClT=stereo.GetOutputPort("p_ClT"),
         X_s=stereo.GetOutputPort("X_s"),
         R_ClW=stereo.GetOutputPort("R_ClW"),

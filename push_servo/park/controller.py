@@ -376,8 +376,7 @@ def BuildParkController(
         for side in SIDES:
             builder.Connect(feature[f"{side}_{n}_marker"], servo.pixel[side])
         builder.Connect(
-            feature[f"left_{n}_marker"],
-            supervisor.GetInputPort(f"{n}_marker_pixel"),
+            servo.left_pixel, supervisor.GetInputPort(f"{n}_marker_pixel")
         )
         builder.Connect(
             servo.marker_valid, supervisor.GetInputPort(f"{n}_marker_valid")

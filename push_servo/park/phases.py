@@ -407,9 +407,9 @@ class Frame:
 
     @property
     def features_ok(self) -> bool:
-        """The box in the left image and every marker in both: what a
-        push, a turn or a move needs (P1's law is monocular; the
-        markers are triangulated)."""
+        """The box in the left image and every marker's point known (in
+        both images, or in one for a while: ``StereoVisualSpace``): what a
+        push, a turn or a move needs (P1's law is monocular)."""
         return self.box_valid[0] and all(self.markers_valid)
 
     @property

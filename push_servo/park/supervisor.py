@@ -77,9 +77,10 @@ class PushSupervisor(LeafSystem):
         - <arm>_enable
 
     - ``box_corners_*``, ``box_valid_*``: ``BoxFeatures`` of each camera.
-    - ``<arm>_marker_pixel`` (left image) and ``<arm>_marker_valid`` (in
-      both images): ``ToolFeatures``; ``<arm>_p_ClT``: the arm's marker
-      triangulated by its ``StereoVisualSpace`` (nominal rig).
+    - ``<arm>_marker_pixel`` (left image: seen, or projected from the
+      monocular fix), ``<arm>_marker_valid`` (the marker's point known: a
+      stereo fix, or one image and the arm's motion) and ``<arm>_p_ClT``
+      (that point, nominal rig): the arm's ``StereoVisualSpace``.
     - ``polar_state``, ``object_velocity``, ``object_frame``:
       ``PolarController``; ``tool_velocity_*``: ``PusherAllocation``.
     - ``target_transfer`` (optional, ``perception.fiducials``): ``H_CT``,

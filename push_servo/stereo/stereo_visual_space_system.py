@@ -7,6 +7,7 @@ import dataclasses as dc
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from push_servo.stereo.monocular_fix import nearest_on_ray, predicted_point
 from push_servo.stereo.rotation_estimator import (
     RotationEstimate,
     estimate_R_ClW,
@@ -48,7 +49,8 @@ class StereoVisualSpace(LeafSystem):
         input_ports:
         - left_pixel
         - right_pixel
-        - pixel_valid
+        - left_pixel_valid
+        - right_pixel_valid
         - p_WT
         output_ports:
         - X_s
@@ -56,6 +58,7 @@ class StereoVisualSpace(LeafSystem):
         - R_ClW
         - J_img
         - valid
+        - left_pixel_estimate
 
     Implements P2 sec. II with the controller's *nominal* stereo rig:
 
@@ -66,10 +69,24 @@ class StereoVisualSpace(LeafSystem):
       the world (robot base) frame in the left camera frame, eq. (15).
     - ``J_img`` (9, row-major, px/m): eq. (12) at the current point with the
       current R_ClW, Xdot_s = J_img v_WT.
-    - ``valid`` (1): 1.0 when ``pixel_valid`` > 0.5 and the triangulated
-      point is finite, in front of both real cameras and in front of both
-      virtual cameras; else 0.0. When it is 0.0, ``X_s``, ``p_ClT`` and
-      ``J_img`` are zeros and must not be used.
+    - ``valid`` (1): 1.0 when the point is known (below) and is finite,
+      in front of both real cameras and in front of both virtual
+      cameras; else 0.0. When it is 0.0, ``X_s``, ``p_ClT`` and ``J_img``
+      are zeros and must not be used.
+    - ``left_pixel_estimate`` (2, px): ``left_pixel`` when the left image
+      sees the marker, else the point's projection into the nominal left
+      camera.
+
+    The point is the triangulation when both ``left_pixel_valid`` and
+    ``right_pixel_valid`` are > 0.5 (a stereo fix). While only one image
+    sees the marker, for at most ``max_monocular_time`` since the last
+    stereo fix, it is the monocular fix of ``monocular_fix`` (the point of
+    that image's viewing ray nearest the one predicted from the arm's own
+    motion, ``p_WT``, and the current R_ClW: P2's J_s qdot prediction
+    carries the depth, the image the rest), made at each camera sample and
+    held until the next: a marker hidden in one image by the other arm or
+    the box does not stop the arm. Only stereo fixes enter the rotation
+    estimate.
 
     Timing (design choice): ``X_s``, ``p_ClT``, ``J_img`` and ``valid`` are
     pure output computations (direct feedthrough from the three pixel
@@ -99,6 +116,11 @@ class StereoVisualSpace(LeafSystem):
             new pose is estimated from consistent pairs only.
         initial_R_ClW: estimate used before the first fit (identity if
             None).
+        estimate_rotation: fit R_ClW at the samples (else it stays
+            ``initial_R_ClW``; the monocular fix still runs).
+        max_monocular_time: how long after the last stereo fix [s] one
+            image alone still gives the point (its depth is dead reckoned
+            from the arm's motion, so it drifts with R_ClW's error).
     """
 
     def __init__(
@@ -115,6 +137,8 @@ class StereoVisualSpace(LeafSystem):
         initial_R_ClW=None,
         max_residual=_DEFAULT_ESTIMATOR.max_residual,
         keep_on_reset=_DEFAULT_ESTIMATOR.keep_on_reset,
+        estimate_rotation=True,
+        max_monocular_time=5.0,
     ):
         super().__init__()
         if window_length < 3:
@@ -127,10 +151,13 @@ class StereoVisualSpace(LeafSystem):
         self._min_separation = float(min_separation)
         self._max_residual = float(max_residual)
         self._keep_on_reset = int(keep_on_reset)
+        self._max_monocular_time = float(max_monocular_time)
+        self._estimate_rotation = bool(estimate_rotation)
 
         self._left = self.DeclareVectorInputPort("left_pixel", 2)
         self._right = self.DeclareVectorInputPort("right_pixel", 2)
-        self._pixel_valid = self.DeclareVectorInputPort("pixel_valid", 1)
+        self._left_valid = self.DeclareVectorInputPort("left_pixel_valid", 1)
+        self._right_valid = self.DeclareVectorInputPort("right_pixel_valid", 1)
         self._p_WT = self.DeclareVectorInputPort("p_WT", 3)
 
         R0 = np.eye(3) if initial_R_ClW is None else np.asarray(initial_R_ClW)
@@ -143,6 +170,11 @@ class StereoVisualSpace(LeafSystem):
         self._window_index = self.DeclareDiscreteState(6 * self._window_length)
         # [number of stored pairs, next slot to write].
         self._count_index = self.DeclareDiscreteState(2)
+        # The reference of the monocular prediction: [p_WT (3), p_ClT (3),
+        # time of the last stereo fix, 1 once there is one].
+        self._fix_index = self.DeclareDiscreteState(8)
+        # The monocular fix: [p_ClT (3), 1 when it holds].
+        self._mono_index = self.DeclareDiscreteState(4)
 
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=offset, update=self._update
@@ -151,8 +183,13 @@ class StereoVisualSpace(LeafSystem):
 
         pixels = {
             self.input_port_ticket(port.get_index())
-            for port in (self._left, self._right, self._pixel_valid)
-        }
+            for port in (
+                self._left,
+                self._right,
+                self._left_valid,
+                self._right_valid,
+            )
+        } | {self.xd_ticket()}
         self.DeclareVectorOutputPort(
             "X_s", 3, self._calc_X_s, prerequisites_of_calc=pixels
         )
@@ -174,16 +211,44 @@ class StereoVisualSpace(LeafSystem):
         self.DeclareVectorOutputPort(
             "valid", 1, self._calc_valid, prerequisites_of_calc=pixels
         )
+        self.DeclareVectorOutputPort(
+            "left_pixel_estimate",
+            2,
+            self._calc_left_pixel_estimate,
+            prerequisites_of_calc=pixels,
+        )
 
     # ----- the measurement -------------------------------------------------
 
-    def _measure(self, context):
-        """Returns (valid, p_ClT) from the pixel inputs."""
-        if self._pixel_valid.Eval(context)[0] <= 0.5:
+    def _seen(self, context):
+        """(left, right): whether each image sees the marker."""
+        return (
+            self._left_valid.Eval(context)[0] > 0.5,
+            self._right_valid.Eval(context)[0] > 0.5,
+        )
+
+    def _stereo(self, context):
+        """Returns (valid, p_ClT) of the stereo fix of the pixel inputs."""
+        if not all(self._seen(context)):
             return False, np.zeros(3)
         uv_l = self._left.Eval(context)
         uv_r = self._right.Eval(context)
         p_ClT = triangulate_points(rig=self._rig, uv_l=uv_l, uv_r=uv_r)
+        return self._checked(p_ClT)
+
+    def _measure(self, context):
+        """Returns (valid, p_ClT): the stereo fix, else the monocular one
+        held in the state."""
+        if all(self._seen(context)):
+            return self._stereo(context)
+        mono = context.get_discrete_state(self._mono_index).get_value()
+        if mono[3] > 0.5:
+            return self._checked(np.array(mono[:3]))
+        return False, np.zeros(3)
+
+    def _checked(self, p_ClT):
+        """(valid, p_ClT) of a point: in front of the real and the
+        virtual cameras."""
         if not is_triangulation_valid(rig=self._rig, p_ClQ=p_ClT):
             return False, np.zeros(3)
         d_1, d_2 = virtual_depths(
@@ -227,6 +292,49 @@ class StereoVisualSpace(LeafSystem):
         valid, _ = self._measure(context)
         output.SetFromVector([1.0 if valid else 0.0])
 
+    def _calc_left_pixel_estimate(self, context, output):
+        uv_l = np.array(self._left.Eval(context), dtype=float)
+        left_seen, _ = self._seen(context)
+        if not left_seen:
+            valid, p_ClT = self._measure(context)
+            if valid:
+                uv_l = (self._rig.K_l @ p_ClT)[:2] / p_ClT[2]
+        output.SetFromVector(uv_l)
+
+    # ----- the monocular fix -----------------------------------------------
+
+    def _update_monocular(self, context, discrete_state, *, stereo, p_WT):
+        """The reference and the monocular fix of this sample (``stereo``:
+        the stereo fix, (valid, p_ClT))."""
+        fix = np.array(context.get_discrete_state(self._fix_index).get_value())
+        mono = np.zeros(4)
+        t = context.get_time()
+        left_seen, right_seen = self._seen(context)
+        finite = bool(np.all(np.isfinite(p_WT)))
+        if stereo[0] and finite:
+            fix = np.concatenate([p_WT, stereo[1], [t, 1.0]])
+        elif (
+            left_seen != right_seen
+            and finite
+            and fix[7] > 0.5
+            and t - fix[6] <= self._max_monocular_time
+        ):
+            side = "left" if left_seen else "right"
+            uv = (self._left if left_seen else self._right).Eval(context)
+            p_pred = predicted_point(
+                p_ClT0=fix[3:6],
+                p_WT0=fix[:3],
+                p_WT=p_WT,
+                R_ClW=self._R_ClW(context),
+            )
+            p_ClT = nearest_on_ray(
+                rig=self._rig, side=side, uv=uv, p_ClQ=p_pred
+            )
+            mono = np.concatenate([p_ClT, [1.0]])
+            fix[:6] = np.concatenate([p_WT, p_ClT])  # the next one's
+        discrete_state.get_mutable_vector(self._fix_index).SetFromVector(fix)
+        discrete_state.get_mutable_vector(self._mono_index).SetFromVector(mono)
+
     # ----- the rotation estimate (P2 eq. 15) -------------------------------
 
     def _update(self, context, discrete_state):
@@ -237,8 +345,13 @@ class StereoVisualSpace(LeafSystem):
             int(round(v))
             for v in context.get_discrete_state(self._count_index).get_value()
         )
-        valid, p_ClT = self._measure(context)
+        valid, p_ClT = self._stereo(context)
         p_WT = np.asarray(self._p_WT.Eval(context), dtype=float)
+        self._update_monocular(
+            context, discrete_state, stereo=(valid, p_ClT), p_WT=p_WT
+        )
+        if not self._estimate_rotation:
+            return
         if valid and np.all(np.isfinite(p_WT)):
             last = window[(slot - 1) % self._window_length, :3]
             far_enough = (

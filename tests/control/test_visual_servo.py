@@ -8,10 +8,7 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from push_servo.control.nominal_arm import make_nominal_servo
-from push_servo.control.visual_servo import (
-    NO_ROTATION_UPDATE_PERIOD,
-    AddVisualServo,
-)
+from push_servo.control.visual_servo import AddVisualServo
 from push_servo.scene.scenario import Scenario
 
 
@@ -50,7 +47,6 @@ def test_systems_are_named_and_wired():
     assert dut.controller.get_name() == f"{n}_adaptive_controller"
     links = _connections(builder)
     stereo, controller = dut.stereo.get_name(), dut.controller.get_name()
-    assert links[(stereo, "pixel_valid")] == (f"{n}_marker_valid", "valid")
     assert links[(stereo, "p_WT")] == (f"{n}_tool_point_kinematics", "p_BT")
     assert links[(controller, "X_s")] == (stereo, "X_s")
     assert links[(controller, "J_img")] == (stereo, "J_img")
@@ -83,13 +79,22 @@ def test_without_enable_the_stereo_valid_gates_the_controller():
 def test_rotation_update_follows_estimate_rotation(estimate_rotation):
     _, nominal, arm, dut = _servo(estimate_rotation=estimate_rotation)
     event = dut.stereo.GetUniquePeriodicDiscreteUpdateAttribute()
-    expected = (
-        nominal.camera_period
-        if estimate_rotation
-        else NO_ROTATION_UPDATE_PERIOD
-    )
-    assert event.period_sec() == expected
+    # The samples run at the camera rate either way (the monocular fix
+    # needs them); only the fit is switched.
+    assert event.period_sec() == nominal.camera_period
     assert event.offset_sec() == nominal.camera_offset + 0.001
+    stereo = dut.stereo
+    context = stereo.CreateDefaultContext()
+    for name in ("left_pixel_valid", "right_pixel_valid"):
+        stereo.GetInputPort(name).FixValue(context, [1.0])
+    for k in range(30):
+        stereo.GetInputPort("left_pixel").FixValue(context, [300.0 + k, 240.0])
+        stereo.GetInputPort("right_pixel").FixValue(context, [250.0 + k, 240])
+        stereo.GetInputPort("p_WT").FixValue(context, [0.5 + 0.01 * k, 0, 0])
+        update = stereo.AllocateDiscreteVariables()
+        stereo.CalcForcedDiscreteVariableUpdate(context, update)
+        context.SetDiscreteState(update)
+    assert (stereo.get_num_pairs(context) > 0) == estimate_rotation
     context = dut.stereo.CreateDefaultContext()
     np.testing.assert_array_equal(
         dut.stereo.GetOutputPort("R_ClW").Eval(context),

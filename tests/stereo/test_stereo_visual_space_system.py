@@ -15,8 +15,14 @@ from push_servo.stereo.visual_space import (
     visual_position,
 )
 
-INPUTS = ["left_pixel", "right_pixel", "pixel_valid", "p_WT"]
-OUTPUTS = ["X_s", "p_ClT", "R_ClW", "J_img", "valid"]
+INPUTS = [
+    "left_pixel",
+    "right_pixel",
+    "left_pixel_valid",
+    "right_pixel_valid",
+    "p_WT",
+]
+OUTPUTS = ["X_s", "p_ClT", "R_ClW", "J_img", "valid", "left_pixel_estimate"]
 
 
 @pytest.fixture
@@ -42,9 +48,15 @@ def fix_measurement(
         uv_r = uv_r + rng.normal(scale=noise, size=2)
     dut.GetInputPort("left_pixel").FixValue(context, uv_l)
     dut.GetInputPort("right_pixel").FixValue(context, uv_r)
-    dut.GetInputPort("pixel_valid").FixValue(context, [valid])
+    set_seen(dut, context, valid, valid)
     dut.GetInputPort("p_WT").FixValue(context, p_WT)
     return uv_l, uv_r
+
+
+def set_seen(dut, context, left, right):
+    """Fixes whether each image sees the marker."""
+    dut.GetInputPort("left_pixel_valid").FixValue(context, [left])
+    dut.GetInputPort("right_pixel_valid").FixValue(context, [right])
 
 
 def sample(dut, context):
@@ -57,13 +69,15 @@ def sample(dut, context):
 
 def test_ports(true_rig, cameras):
     dut = make_dut(true_rig, cameras)
-    assert [dut.get_input_port(i).get_name() for i in range(4)] == INPUTS
-    assert [dut.get_output_port(i).get_name() for i in range(5)] == OUTPUTS
-    sizes = [dut.get_output_port(i).size() for i in range(5)]
-    assert sizes == [3, 3, 9, 9, 1]
-    # p_WT only feeds the rotation state: no algebraic loop through it.
+    n_in, n_out = len(INPUTS), len(OUTPUTS)
+    assert [dut.get_input_port(i).get_name() for i in range(n_in)] == INPUTS
+    assert [dut.get_output_port(i).get_name() for i in range(n_out)] == OUTPUTS
+    sizes = [dut.get_output_port(i).size() for i in range(n_out)]
+    assert sizes == [3, 3, 9, 9, 1, 2]
+    # p_WT only feeds the state (the rotation, the monocular fix): no
+    # algebraic loop through it.
     p_WT = dut.GetInputPort("p_WT").get_index()
-    for i in range(5):
+    for i in range(n_out):
         assert not dut.HasDirectFeedthrough(input_port=p_WT, output_port=i)
     assert not dut.HasDirectFeedthrough(
         input_port=0, output_port=dut.GetOutputPort("R_ClW").get_index()
@@ -112,12 +126,12 @@ def test_outputs_match_plain_functions(true_rig, cameras, camera_pose):
     p_true = world_to_camera(p_WT, *camera_pose)
     assert 1e-4 < np.linalg.norm(p_ClT - p_true) < 0.1
     # Lost feature: valid = 0 and zeros.
-    dut.GetInputPort("pixel_valid").FixValue(context, [0.0])
+    set_seen(dut, context, 0.0, 0.0)
     assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
     for name in ("X_s", "p_ClT", "J_img"):
         assert not np.any(dut.GetOutputPort(name).Eval(context))
     # Valid pixels but zero disparity: not a point in front of the rig.
-    dut.GetInputPort("pixel_valid").FixValue(context, [1.0])
+    set_seen(dut, context, 1.0, 1.0)
     dut.GetInputPort("right_pixel").FixValue(context, uv_l + [30.0, 0.0])
     assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
 
@@ -157,7 +171,7 @@ def test_forced_updates_converge_to_the_true_rotation(
         estimate.R_ClW.reshape(9), dut.GetOutputPort("R_ClW").Eval(context)
     )
     # An invalid sample adds nothing.
-    dut.GetInputPort("pixel_valid").FixValue(context, [0.0])
+    set_seen(dut, context, 0.0, 0.0)
     before = context.get_discrete_state().Clone()
     after = sample(dut, context)
     for i in range(before.num_groups()):

@@ -115,6 +115,7 @@ def test_controller_inputs_are_the_allowed_signals(run):
     assert stereo_inputs == {
         "left_pixel": "left_tool_features",
         "right_pixel": "right_tool_features",
-        "pixel_valid": "iiwa_left_marker_valid",
+        "left_pixel_valid": "left_tool_features",
+        "right_pixel_valid": "right_tool_features",
         "p_WT": "iiwa_left_tool_point_kinematics",
     }

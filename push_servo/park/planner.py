@@ -17,8 +17,10 @@ corners, the arms' markers) and the nominal box size:
    the box (and no turn of step 3 is planned), the smallest turn in place
    (``search_turn``: the goal heading for a box already at its goal, then
    15 deg steps up to 90 deg) after which the box is parked or a push
-   from the turned box's image is predicted to park it; after the turn
-   the planner runs again on the new image.
+   from the turned box's image is predicted to park it; when none is, the
+   turn after which a push is predicted to end nearest the goal, unless
+   the push from here ends nearer. After the turn the planner runs again
+   on the new image.
 5. Each pushing point goes to the arm whose marker is nearer (image).
 
 It returns a ``Move`` or ``Refused(reason)``.
@@ -42,7 +44,10 @@ from push_servo.pushing.polar_state import (
     object_homography,
 )
 from push_servo.pushing.push_direction import choose_push_direction
-from push_servo.pushing.push_prediction import choose_predicted_direction
+from push_servo.pushing.push_prediction import (
+    choose_predicted_direction,
+    predicted_error,
+)
 from push_servo.pushing.pushing_points import object_to_image
 from push_servo.scene.scenario import ParkConfig
 
@@ -231,6 +236,24 @@ def _push_move(*, corners, H_IO, target_corners, p_arms, config, rules):
     return choice, predicted
 
 
+def _nearer(move: Move | None, verdict: np.ndarray) -> bool:
+    """Whether ``move`` (a push from here) is predicted to end at least as
+    near the goal as a turn and push whose verdict is ``verdict`` and
+    that does not park the box either."""
+    if (
+        move is None
+        or verdict[0] > 0.5
+        or not np.all(np.isfinite(move.prediction[1:3]))
+    ):
+        return False
+    return _error(move.prediction) <= _error(verdict)
+
+
+def _error(verdict) -> float:
+    """``predicted_error`` of a verdict ``[converges, m, deg, s]``."""
+    return predicted_error(position_error=verdict[1], yaw_error_deg=verdict[2])
+
+
 def _verdict(pred) -> np.ndarray:
     return np.array(
         [
@@ -270,8 +293,11 @@ def search_turn(
     for a box at its goal, then ``TURN_SEARCH_STEP`` steps, either sense,
     up to ``TURN_SEARCH_DEG``) after which the box is parked, or the push
     of steps 1-2, planned on the turned box's image (``turned_corners``),
-    is predicted to park it: the turn, that push and its verdict, or
-    None."""
+    is predicted to park it: the turn, that push and its verdict. When no
+    turn does, the turn after which a push is at least possible and is
+    predicted to end nearest the goal (``predicted_error``): a move that makes
+    progress, after which the planner runs again on the new image. None
+    when no turn leaves a face to push."""
     target = np.asarray(target_corners, float).reshape(4, 2)
 
     def state(angle):  # rho, alpha, phi of the box turned by ``angle``
@@ -284,6 +310,7 @@ def search_turn(
         )
 
     x0 = state(0.0)
+    fallback, fallback_error = None, math.inf
     for angle in _candidate_turns(
         H_IO=H_IO, target=target, size=size, rho=x0[0], config=config
     ):
@@ -304,6 +331,10 @@ def search_turn(
         predicted = None if found is None else found[1]
         converges = predicted is not None and predicted.prediction.converges
         if not (parked or converges):
+            if predicted is not None:
+                error = _error(_verdict(predicted.prediction))
+                if error < fallback_error:
+                    fallback, fallback_error = (angle, x, predicted), error
             continue
         sense = 1 if angle > 0.0 else -1
         turn = couple_turn(
@@ -323,6 +354,20 @@ def search_turn(
         # ends the episode), so any plan will do: the couple's.
         push = PushPlan(y_obj=-turn.inward[0], p_obj=turn.points)
         return turn, push, np.array([1.0, 0.0, 0.0, 0.0])
+    if fallback is not None:
+        angle, x, predicted = fallback
+        sense = 1 if angle > 0.0 else -1
+        turn = couple_turn(
+            H_IO=H_IO,
+            size=size,
+            p_arms=p_arms,
+            angle=angle,
+            slope=math.copysign(1.0, sense * (x[2] - x0[2])),
+            config=config,
+        )
+        if turn is not None:
+            push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
+            return turn, push, _verdict(predicted.prediction)
     return None
 
 
@@ -402,7 +447,7 @@ def plan(
             config=config,
             rules=rules,
         )
-        if searched is not None:
+        if searched is not None and not _nearer(move, searched[2]):
             turn, push, prediction = searched
             return Move(
                 push=push,

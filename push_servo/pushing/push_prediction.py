@@ -171,6 +171,19 @@ class PredictedChoice:
     tried: int
 
 
+def predicted_error(*, position_error, yaw_error_deg) -> float:
+    """How far a rollout ends from the goal, for ranking rollouts that do
+    not converge: position error (m) plus 0.1 m per rad of yaw error."""
+    return position_error + 0.1 * math.radians(abs(yaw_error_deg))
+
+
+def _error_of(prediction) -> float:
+    return predicted_error(
+        position_error=prediction.position_error,
+        yaw_error_deg=prediction.yaw_error_deg,
+    )
+
+
 def choose_predicted_direction(
     *,
     choice: PushDirection,
@@ -241,11 +254,7 @@ def choose_predicted_direction(
         if pred.converges:
             return result
 
-        def score(c):
-            p = c.prediction
-            return p.position_error + 0.1 * math.radians(abs(p.yaw_error_deg))
-
-        if best is None or score(result) < score(best):
+        if best is None or _error_of(pred) < _error_of(best.prediction):
             best = result
     if best is not None:
         best.tried = min(len(thetas), max_tries)

@@ -112,3 +112,45 @@ def test_a_box_at_its_goal_is_turned_to_the_goal_heading():
     # The exact turn, not the 15 deg grid's (perspective: within 1 deg).
     assert math.degrees(move.turn.angle) == pytest.approx(25.0, abs=1.0)
     assert move.prediction[0] > 0.5
+
+
+# 0.34 m from the default goal and 80 deg off: no turn of the grid is
+# followed by a push predicted to park the box.
+FAR = (0.45, 0.2, 10.0)
+
+
+def test_when_no_turn_parks_the_one_that_ends_nearest_is_taken():
+    """As many moves as it takes: the turn after which a push is
+    predicted to end nearest the goal, and nearer than a push from here;
+    the plan on the turned box's image predicts the same."""
+    bench = Bench()
+    size = bench.size[:2]
+    corners, _ = bench.corners(pose=FAR)
+    H_IO = object_homography(corners=corners, size=size)
+    markers = bench.frame(t=0.0, pose=FAR).markers
+    found = search_turn(
+        H_IO=H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=markers,
+        size=size,
+        config=bench.setup.config,
+        rules=_rules(bench),
+    )
+    assert found is not None
+    turn, push, verdict = found
+    assert verdict[0] < 0.5  # no turn parks it
+
+    def error(v):
+        return v[1] + 0.1 * math.radians(abs(v[2]))
+
+    direct = _plan(bench, corners, may_turn=False)
+    if isinstance(direct, Move):
+        assert error(verdict) < error(direct.prediction)
+    after = turned_corners(H_IO=H_IO, size=size, angle=turn.sense * turn.angle)
+    again = _plan(bench, after, may_turn=False)
+    assert isinstance(again, Move)
+    np.testing.assert_allclose(again.prediction[1:3], verdict[1:3])
+    # And plan takes that turn.
+    planned = _plan(bench, corners, may_turn=True)
+    assert isinstance(planned, Move) and planned.turn is not None
+    assert planned.turn.angle == pytest.approx(turn.angle)

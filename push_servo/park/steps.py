@@ -80,11 +80,11 @@ def follow_zoom(state: SupervisorState, *, zoom: float) -> None:
     state.plane_scale = zoom
 
 
-BOX_STILL = (Phase.DOWN, Phase.CONTACT)
-"""Phases in which nothing touches the box yet, with the fingertips beside
-it: it is where it was last seen. Not LIFT and ABOVE, the long moves over
-the box: while it is hidden there the arms hold, as before (going on, two
-arms whose paths met over a hidden box collided, fresh seed 3012)."""
+BOX_STILL = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
+"""Phases in which nothing touches the box: it is where it was last seen.
+The long moves over the box (LIFT, ABOVE) are the ones in which an arm
+most often hides it (wide seed 1001: the arm over the box hides a corner
+for the whole approach, and holding there ended "features lost")."""
 
 
 def features_seen(frame: Frame, phase: Phase) -> bool:

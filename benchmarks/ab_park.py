@@ -1,0 +1,152 @@
+"""The projected-features parking diagram (bench_park's (d)) of several
+git revisions, timed alternately in one run.
+
+    python benchmarks/ab_park.py REV [REV ...] [--rounds 3] [--duration 8]
+        [--json OUT.json]
+
+Each revision (``WT`` for the working tree) is extracted with ``git
+archive`` (``revisions.py``'s way) and run in a child process of its own,
+one at a time, the revisions taking turns round after round, so that a
+busy machine weighs on all alike. A child builds (d) on the default
+scenario, times ``Simulator.AdvanceTo(duration)`` (building not counted)
+and reports the wall time, the simulator's step count and the final
+plant state. The report gives each revision's median wall time, its
+change against the first revision, and how far its final box pose lies
+from the first's (position in mm, yaw in degrees; 0 when the runs agree
+to the bit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+
+_ROOT = Path(__file__).resolve().parent.parent
+
+_CHILD = r"""
+import dataclasses as dc, json, sys, time
+import push_servo
+from push_servo.park.diagram import BuildParkDiagram
+from push_servo.scene.scenario import load_scenario
+from push_servo.simulate import make_simulator
+
+scenario = load_scenario()
+scenario = dc.replace(
+    scenario, perception=dc.replace(scenario.perception, mode="projected")
+)
+built = BuildParkDiagram(scenario=scenario)
+simulator = make_simulator(
+    diagram=built.diagram, config=scenario.simulator_config
+)
+simulator.Initialize()
+start = time.perf_counter()
+simulator.AdvanceTo(float(sys.argv[1]))
+wall = time.perf_counter() - start
+plant = built.scene.plant
+context = plant.GetMyContextFromRoot(simulator.get_context())
+X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName("box"))
+print(json.dumps({
+    "wall_s": wall,
+    "package": push_servo.__file__,
+    "steps": simulator.get_num_steps_taken(),
+    "box_p": X_WB.translation().tolist(),
+    "box_R": X_WB.rotation().matrix().tolist(),
+    "state": plant.GetPositionsAndVelocities(context).tolist(),
+}))
+"""
+
+
+def extract(revision: str, into: Path) -> Path:
+    """The package of ``revision`` (``WT``: the working tree) in ``into``."""
+    if revision == "WT":
+        return _ROOT
+    archive = subprocess.run(
+        ["git", "archive", revision, "push_servo", "models", "diagrams"],
+        cwd=_ROOT,
+        check=True,
+        capture_output=True,
+    ).stdout
+    target = into / revision.replace("/", "_").replace("~", "-")
+    target.mkdir()
+    with tarfile.open(fileobj=__import__("io").BytesIO(archive)) as tar:
+        tar.extractall(target, filter="tar")
+    return target
+
+
+def run(source: Path, duration: float) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(duration)],
+        cwd=source,
+        env={**os.environ, "PYTHONPATH": str(source)},
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def pose_difference(a: dict, b: dict) -> tuple[float, float]:
+    """(mm, deg) between the final box poses of two runs."""
+    dp = math.dist(a["box_p"], b["box_p"]) * 1e3
+    Ra, Rb = a["box_R"], b["box_R"]
+    trace = sum(Ra[i][k] * Rb[i][k] for i in range(3) for k in range(3))
+    angle = math.degrees(math.acos(max(-1.0, min(1.0, (trace - 1) / 2))))
+    return dp, angle
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("revisions", nargs="+")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--duration", type=float, default=8.0)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    results = {r: [] for r in args.revisions}
+    with tempfile.TemporaryDirectory(prefix="ab_park_") as tmp:
+        sources = {r: extract(r, Path(tmp)) for r in args.revisions}
+        for k in range(args.rounds):
+            for r in args.revisions:
+                result = run(sources[r], args.duration)
+                results[r].append(result)
+                assert result["package"].startswith(str(sources[r]))
+                print(
+                    f"round {k + 1}: {r:12s} {result['wall_s']:6.2f} s",
+                    flush=True,
+                )
+    first = args.revisions[0]
+    base = statistics.median(x["wall_s"] for x in results[first])
+    reference = results[first][0]
+    summary = {}
+    print(f"(d), {args.duration:.1f} s simulated, median of {args.rounds}:")
+    for r in args.revisions:
+        median = statistics.median(x["wall_s"] for x in results[r])
+        final = results[r][0]
+        dp, dyaw = pose_difference(reference, final)
+        same = final["state"] == reference["state"]
+        summary[r] = {
+            "median_wall_s": median,
+            "walls_s": [x["wall_s"] for x in results[r]],
+            "steps": final["steps"],
+            "box_mm": dp,
+            "box_deg": dyaw,
+            "state_bitwise_equal": same,
+        }
+        print(
+            f"  {r:12s} {median:6.2f} s ({median - base:+6.2f})  "
+            f"steps {final['steps']}  box {dp:.2e} mm {dyaw:.2e} deg  "
+            f"{'bitwise equal' if same else 'differs'}"
+        )
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

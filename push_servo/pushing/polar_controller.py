@@ -3,7 +3,8 @@
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from push_servo.pushing.control_law import (
     PolarGains,
@@ -74,7 +75,8 @@ class PolarController(LeafSystem):
     drive along ``y`` like a differential drive.
 
     The outputs are pure functions of the inputs, computed once per camera
-    frame (their only prerequisites are the input ports).
+    frame (their only prerequisites are the input ports), all four from
+    one evaluation of the law held in a cache entry (``evaluation``).
     """
 
     def __init__(
@@ -115,6 +117,17 @@ class PolarController(LeafSystem):
         self._plan_port = self.DeclareVectorInputPort("plan", PLAN_SIZE)
         self._target_port = self.DeclareVectorInputPort("target_corners", 8)
         inputs = {self.all_input_ports_ticket()}
+        # The law, evaluated once per change of the inputs for all four
+        # outputs (each output evaluated it anew before).
+        self._evaluation = self.DeclareCacheEntry(
+            description="evaluation",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make((None,)),
+                calc=lambda c, v: v.set_value((self._evaluate(c),)),
+            ),
+            prerequisites_of_calc=inputs,
+        )
+        evaluated = {self._evaluation.ticket()}
         for name, size, calc in (
             ("polar_state", 3, self._calc_polar_state),
             ("object_velocity", 2, self._calc_object_velocity),
@@ -122,7 +135,7 @@ class PolarController(LeafSystem):
             ("object_frame", 6, self._calc_frame),
         ):
             self.DeclareVectorOutputPort(
-                name, size, calc, prerequisites_of_calc=inputs
+                name, size, calc, prerequisites_of_calc=evaluated
             )
 
     def _valid(self, context):
@@ -132,6 +145,10 @@ class PolarController(LeafSystem):
 
     def _corners(self, context):
         return np.asarray(self._corners_port.Eval(context), float).reshape(4, 2)
+
+    def _evaluated(self, context):
+        """``_evaluate``'s result, from the cache entry."""
+        return self._evaluation.Eval(context)[0]
 
     def _evaluate(self, context):
         """``(x_bar, command, pushing image points, frame)`` or None."""
@@ -166,22 +183,22 @@ class PolarController(LeafSystem):
         return x_bar, cmd, p_img, frame
 
     def _calc_polar_state(self, context, output):
-        out = self._evaluate(context)
+        out = self._evaluated(context)
         output.SetFromVector(np.full(3, np.nan) if out is None else out[0])
 
     def _calc_object_velocity(self, context, output):
-        out = self._evaluate(context)
+        out = self._evaluated(context)
         if out is None:
             output.SetFromVector(np.zeros(2))
         else:
             output.SetFromVector([out[1].v, out[1].omega])
 
     def _calc_pushing_points(self, context, output):
-        out = self._evaluate(context)
+        out = self._evaluated(context)
         output.SetFromVector(
             np.full(4, np.nan) if out is None else out[2].ravel()
         )
 
     def _calc_frame(self, context, output):
-        out = self._evaluate(context)
+        out = self._evaluated(context)
         output.SetFromVector(np.full(6, np.nan) if out is None else out[3])

@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from push_servo.stereo.rotation_estimator import (
     RotationEstimate,
@@ -74,7 +75,9 @@ class StereoVisualSpace(LeafSystem):
     Timing (design choice): ``X_s``, ``p_ClT``, ``J_img`` and ``valid`` are
     pure output computations (direct feedthrough from the three pixel
     inputs; sampling and hold belong to the camera upstream), so that they
-    never lag the pixels they come from. ``p_WT`` has no direct feedthrough.
+    never lag the pixels they come from; the triangulation behind them is
+    done once per change of the pixels (a cache entry, ``measurement``).
+    ``p_WT`` has no direct feedthrough.
     The rotation estimate is discrete state, updated by a periodic discrete
     update every ``period`` seconds (the camera rate, e.g. 1/25 s): at each
     sample a valid pair (p_WT, p_ClT) enters a sliding window of
@@ -153,6 +156,17 @@ class StereoVisualSpace(LeafSystem):
             self.input_port_ticket(port.get_index())
             for port in (self._left, self._right, self._pixel_valid)
         }
+        # (valid, p_ClT), computed once per change of the pixels for the
+        # four outputs and the update (each computed it anew before).
+        self._measurement = self.DeclareCacheEntry(
+            description="measurement",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make((False, np.zeros(3))),
+                calc=lambda c, v: v.set_value(self._calc_measurement(c)),
+            ),
+            prerequisites_of_calc=pixels,
+        )
+        pixels = {self._measurement.ticket()}
         self.DeclareVectorOutputPort(
             "X_s", 3, self._calc_X_s, prerequisites_of_calc=pixels
         )
@@ -178,7 +192,12 @@ class StereoVisualSpace(LeafSystem):
     # ----- the measurement -------------------------------------------------
 
     def _measure(self, context):
-        """Returns (valid, p_ClT) from the pixel inputs."""
+        """Returns (valid, p_ClT) from the pixel inputs (the cache entry;
+        p_ClT must not be modified)."""
+        return self._measurement.Eval(context)
+
+    def _calc_measurement(self, context):
+        """(valid, p_ClT) from the pixel inputs."""
         if self._pixel_valid.Eval(context)[0] <= 0.5:
             return False, np.zeros(3)
         uv_l = self._left.Eval(context)

@@ -58,6 +58,7 @@ which J_v is ill-conditioned somewhere on a grid over the box.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 
 import numpy as np
@@ -199,14 +200,20 @@ def visual_position_from_p_ClQ(*, cameras, p_ClQ):
     )
 
 
+@functools.lru_cache(maxsize=16)
+def _cos_sin(theta) -> tuple[float, float]:
+    """(cos theta, sin theta) as NumPy computes them, as Python floats
+    (once per roll angle, not per point)."""
+    return float(np.cos(theta)), float(np.sin(theta))
+
+
 def visual_position_of_point(*, cameras, p_ClQ) -> np.ndarray:
     """X_s (eq. 8, via eq. 2) of one point (3,) given in the left camera
     frame: ``visual_position_from_p_ClQ``'s operations, in its order (so
     the same to the bit), on the three coordinates as Python floats, for
     the callers at the torque loop's rate."""
     x, y, z = to_visual_frame(cameras=cameras, p_ClQ=p_ClQ).tolist()
-    c, s = np.cos(cameras.theta), np.sin(cameras.theta)
-    c, s = float(c), float(s)
+    c, s = _cos_sin(cameras.theta)
     # Eq. (3): camera 1 sees (x_V, z_V) at depth d_1 = lam - y_V.
     a1, b1 = x - cameras.o11, z - cameras.o12
     k1 = cameras.f_beta / (cameras.lam - y)

@@ -14,6 +14,7 @@ the planner in ``park.planner``. ``docs/architecture.md`` draws the whole.
 """
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -143,7 +144,6 @@ class PushSupervisor(LeafSystem):
             period_sec=period, offset_sec=offset, update=self._update
         )
         xd = {self.xd_ticket()}
-        timed = xd | {self.time_ticket()}
         self.DeclareVectorOutputPort(
             "plan",
             PLAN_SIZE,
@@ -193,15 +193,25 @@ class PushSupervisor(LeafSystem):
                 prerequisites_of_calc=xd | markers,
             )
         for i, arm in enumerate(self._arms):
+            # What desired_point reads of the state, read out of the state
+            # vector once per update instead of at every tick.
+            segment = self.DeclareCacheEntry(
+                description=f"{arm}_segment",
+                value_producer=ValueProducer(
+                    allocate=lambda: AbstractValue.Make(None),
+                    calc=self._make_segment_calc(i),
+                ),
+                prerequisites_of_calc=xd,
+            )
             # X_sd and Xdot_sd move with time between updates, so they are
             # computed at each tick that asks, once for both ports.
             desired = self.DeclareCacheEntry(
                 description=f"{arm}_desired",
                 value_producer=ValueProducer(
                     allocate=lambda: AbstractValue.Make(_NO_DESIRED),
-                    calc=self._make_desired_calc(i),
+                    calc=self._make_desired_calc(segment),
                 ),
-                prerequisites_of_calc=timed,
+                prerequisites_of_calc={segment.ticket(), self.time_ticket()},
             )
             for k, name in enumerate(("X_sd", "Xdot_sd")):
                 self.DeclareVectorOutputPort(
@@ -293,25 +303,57 @@ class PushSupervisor(LeafSystem):
             cameras=self._models.cameras, p_ClQ=p_Cl
         )
 
-    def _make_desired_calc(self, i):
-        """The calc of arm i's (X_sd, Xdot_sd): its desired point in P2's
-        visual space (eq. 8) and that point's velocity, a central
-        difference along the 3-D velocity."""
+    def _make_segment_calc(self, i):
+        """The calc of arm i's segment: the fields of the state and of the
+        arm's state that ``desired_point`` reads, as (state, arm) copies
+        with the StateView's types (the same numbers)."""
 
         def calc(context, value):
-            p, pdot = desired_point(
-                state=self._view(context),
-                arm=self._arm_view(context, i),
-                t=context.get_time(),
+            state = self._view(context)
+            arm = self._arm_view(context, i)
+            value.set_value(
+                (
+                    SimpleNamespace(
+                        **{
+                            k: getattr(state, k)
+                            for k in ("t_last", "enabled", "phase", "clock")
+                        }
+                    ),
+                    SimpleNamespace(
+                        **{
+                            k: getattr(arm, k).copy()
+                            for k in ("pd", "vd", "p0", "p1")
+                        },
+                        T=arm.T,
+                        t0=arm.t0,
+                    ),
+                )
             )
+
+        return calc
+
+    def _make_desired_calc(self, segment):
+        """The calc of an arm's (X_sd, Xdot_sd) from its ``segment`` cache
+        entry: its desired point in P2's visual space (eq. 8) and that
+        point's velocity, a central difference along the 3-D velocity
+        (zero, as the difference gives it, for a point at rest)."""
+
+        def calc(context, value):
+            state, arm = segment.Eval(context)
+            p, pdot = desired_point(state=state, arm=arm, t=context.get_time())
             coordinates = p.tolist()
             if not all(map(math.isfinite, coordinates)) or not any(coordinates):
                 value.set_value(_NO_DESIRED)
                 return
+            X = self._visual(p)
+            if not any(pdot.tolist()):
+                # p + h pdot = p - h pdot = p: the difference is 0 exactly.
+                value.set_value((X, np.zeros(3)))
+                return
             h = 1e-4
             value.set_value(
                 (
-                    self._visual(p),
+                    X,
                     (self._visual(p + h * pdot) - self._visual(p - h * pdot))
                     / (2 * h),
                 )

@@ -2,18 +2,20 @@
 git revisions, timed alternately in one run.
 
     python benchmarks/ab_park.py REV [REV ...] [--rounds 3] [--duration 8]
-        [--json OUT.json]
+        [--floor] [--json OUT.json]
 
 Each revision (``WT`` for the working tree) is extracted with ``git
 archive`` (``revisions.py``'s way) and run in a child process of its own,
 one at a time, the revisions taking turns round after round, so that a
 busy machine weighs on all alike. A child builds (d) on the default
 scenario, times ``Simulator.AdvanceTo(duration)`` (building not counted)
-and reports the wall time, the simulator's step count and the final
-plant state. The report gives each revision's median wall time, its
-change against the first revision, and how far its final box pose lies
-from the first's (position in mm, yaw in degrees; 0 when the runs agree
-to the bit).
+and reports the wall time, the process's CPU time (less sensitive to the
+other processes of a busy machine), the simulator's step count and the
+final plant state. ``--floor`` adds bench_park's (b), the working tree's
+scene without cameras, to every round. The report gives the medians and
+their change against the first revision, and how far each revision's
+final box pose lies from the first's (position in mm, yaw in degrees;
+"bitwise equal" when the whole plant state is).
 """
 
 from __future__ import annotations
@@ -39,22 +41,30 @@ from push_servo.scene.scenario import load_scenario
 from push_servo.simulate import make_simulator
 
 scenario = load_scenario()
-scenario = dc.replace(
-    scenario, perception=dc.replace(scenario.perception, mode="projected")
-)
-built = BuildParkDiagram(scenario=scenario)
+if sys.argv[2] == "floor":
+    from push_servo.scene.builder import BuildSceneDiagram
+    built = BuildSceneDiagram(
+        scenario=dc.replace(scenario, cameras_enabled=False)
+    )
+else:
+    scenario = dc.replace(
+        scenario, perception=dc.replace(scenario.perception, mode="projected")
+    )
+    built = BuildParkDiagram(scenario=scenario)
 simulator = make_simulator(
     diagram=built.diagram, config=scenario.simulator_config
 )
 simulator.Initialize()
-start = time.perf_counter()
+start, start_cpu = time.perf_counter(), time.process_time()
 simulator.AdvanceTo(float(sys.argv[1]))
 wall = time.perf_counter() - start
+cpu = time.process_time() - start_cpu
 plant = built.scene.plant
 context = plant.GetMyContextFromRoot(simulator.get_context())
 X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName("box"))
 print(json.dumps({
     "wall_s": wall,
+    "cpu_s": cpu,
     "package": push_servo.__file__,
     "steps": simulator.get_num_steps_taken(),
     "box_p": X_WB.translation().tolist(),
@@ -81,9 +91,9 @@ def extract(revision: str, into: Path) -> Path:
     return target
 
 
-def run(source: Path, duration: float) -> dict:
+def run(source: Path, duration: float, what: str = "park") -> dict:
     out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(duration)],
+        [sys.executable, "-c", _CHILD, str(duration), what],
         cwd=source,
         env={**os.environ, "PYTHONPATH": str(source)},
         check=True,
@@ -107,43 +117,62 @@ def main() -> None:
     parser.add_argument("revisions", nargs="+")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--duration", type=float, default=8.0)
+    parser.add_argument(
+        "--floor",
+        action="store_true",
+        help="time bench_park's (b) (the working tree's scene without "
+        "cameras, Drake's holding controllers) in each round too",
+    )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    results = {r: [] for r in args.revisions}
+    runs = [(r, "park") for r in args.revisions]
+    if args.floor:
+        runs.append(("WT", "floor"))
+    results = {run_: [] for run_ in runs}
     with tempfile.TemporaryDirectory(prefix="ab_park_") as tmp:
-        sources = {r: extract(r, Path(tmp)) for r in args.revisions}
+        sources = {r: extract(r, Path(tmp)) for r in set(args.revisions)}
+        sources.setdefault("WT", _ROOT)
         for k in range(args.rounds):
-            for r in args.revisions:
-                result = run(sources[r], args.duration)
-                results[r].append(result)
+            for r, what in runs:
+                result = run(sources[r], args.duration, what)
                 assert result["package"].startswith(str(sources[r]))
+                results[(r, what)].append(result)
                 print(
-                    f"round {k + 1}: {r:12s} {result['wall_s']:6.2f} s",
+                    f"round {k + 1}: {r:12s} {what:5s} "
+                    f"{result['wall_s']:6.2f} s wall {result['cpu_s']:6.2f} "
+                    "s CPU",
                     flush=True,
                 )
-    first = args.revisions[0]
-    base = statistics.median(x["wall_s"] for x in results[first])
-    reference = results[first][0]
+    reference = results[runs[0]][0]
     summary = {}
-    print(f"(d), {args.duration:.1f} s simulated, median of {args.rounds}:")
-    for r in args.revisions:
-        median = statistics.median(x["wall_s"] for x in results[r])
-        final = results[r][0]
-        dp, dyaw = pose_difference(reference, final)
-        same = final["state"] == reference["state"]
-        summary[r] = {
-            "median_wall_s": median,
-            "walls_s": [x["wall_s"] for x in results[r]],
-            "steps": final["steps"],
-            "box_mm": dp,
-            "box_deg": dyaw,
-            "state_bitwise_equal": same,
-        }
-        print(
-            f"  {r:12s} {median:6.2f} s ({median - base:+6.2f})  "
-            f"steps {final['steps']}  box {dp:.2e} mm {dyaw:.2e} deg  "
-            f"{'bitwise equal' if same else 'differs'}"
+    print(
+        f"{args.duration:.1f} s simulated, median of {args.rounds} rounds, "
+        "wall and CPU seconds (change against the first):"
+    )
+    base = None
+    for r, what in runs:
+        walls = [x["wall_s"] for x in results[(r, what)]]
+        cpus = [x["cpu_s"] for x in results[(r, what)]]
+        wall, cpu = statistics.median(walls), statistics.median(cpus)
+        if base is None:
+            base = (wall, cpu)
+        entry = {"median_wall_s": wall, "median_cpu_s": cpu, "walls_s": walls}
+        entry["cpus_s"] = cpus
+        line = (
+            f"  {r:12s} {what:5s} {wall:6.2f} ({wall - base[0]:+6.2f}) "
+            f"{cpu:6.2f} ({cpu - base[1]:+6.2f})"
         )
+        if what == "park":
+            final = results[(r, what)][0]
+            dp, dyaw = pose_difference(reference, final)
+            same = final["state"] == reference["state"]
+            entry.update(box_mm=dp, box_deg=dyaw, state_bitwise_equal=same)
+            line += (
+                f"  box {dp:.1e} mm {dyaw:.1e} deg"
+                f"  {'bitwise equal' if same else 'differs'}"
+            )
+        summary[f"{r} {what}"] = entry
+        print(line)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
 

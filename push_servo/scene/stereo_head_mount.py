@@ -97,22 +97,31 @@ class StereoHeadMount(LeafSystem):
         properties.AddProperty("phong", "diffuse", Rgba(0.1, 0.1, 0.1, 1))
         body.set_illustration_properties(properties)
         scene_graph.RegisterGeometry(self.source_id, self.frame_id, body)
+        # SceneGraph asks for the poses at every plant step: one
+        # FramePoseVector per schedule entry, made here, not per step.
+        self._poses = {}
+        for _, X_WH in schedule:
+            poses = FramePoseVector()
+            poses.set_value(self.frame_id, X_WH)
+            self._poses[id(X_WH)] = poses
+        # The outputs depend on time only.
+        timed = {self.time_ticket()}
         self.DeclareAbstractOutputPort(
             "geometry_pose",
             lambda: Value(FramePoseVector()),
             self._calc_geometry_pose,
+            prerequisites_of_calc=timed,
         )
         self.DeclareAbstractOutputPort(
-            "X_WH", lambda: Value(RigidTransform()), self._calc_X_WH
+            "X_WH",
+            lambda: Value(RigidTransform()),
+            self._calc_X_WH,
+            prerequisites_of_calc=timed,
         )
 
     def _calc_geometry_pose(self, context, output):
-        poses = FramePoseVector()
-        poses.set_value(
-            self.frame_id,
-            pose_at(schedule=self._schedule, t=context.get_time()),
-        )
-        output.set_value(poses)
+        X_WH = pose_at(schedule=self._schedule, t=context.get_time())
+        output.set_value(self._poses[id(X_WH)])
 
     def _calc_X_WH(self, context, output):
         output.set_value(pose_at(schedule=self._schedule, t=context.get_time()))

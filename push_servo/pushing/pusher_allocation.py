@@ -1,7 +1,8 @@
 """``PusherAllocation``: desired tool motion in the image (P1 eq. 5, 65-67)."""
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from push_servo.pushing.allocation import (
     allocate,
@@ -94,6 +95,17 @@ class PusherAllocation(LeafSystem):
             for name, size in (("box_corners", 8), ("plan", PLAN_SIZE)):
                 self._ports[name] = self.DeclareVectorInputPort(name, size)
         inputs = {self.all_input_ports_ticket()}
+        # What both outputs share (the inputs, P1's allocation, the plan and
+        # the top face's homography), once per change of the inputs.
+        self._shared = self.DeclareCacheEntry(
+            description="shared",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(None),
+                calc=lambda c, v: v.set_value(self._calc_shared(c)),
+            ),
+            prerequisites_of_calc=inputs,
+        )
+        inputs = {self._shared.ticket()}
         self.DeclareVectorOutputPort(
             "tool_velocity_left",
             2,
@@ -107,44 +119,61 @@ class PusherAllocation(LeafSystem):
             prerequisites_of_calc=inputs,
         )
 
-    def _calc(self, context, output, side):
+    def _calc_shared(self, context):
+        """(values, allocation, plan, H_IO), or None when an input is not
+        finite: the allocation without ``box_size``, else the plan (None
+        without one) and the top face's homography."""
         values = {k: p.Eval(context) for k, p in self._ports.items()}
         if not all(np.isfinite(v).all() for v in values.values()):
+            return None
+        if self._box_size is None:
+            # P1's allocation (eq. 5, 65-67); with box_size the outputs
+            # are the rigid pushing-point velocities below instead.
+            vel, frame, pts = (
+                values["object_velocity"],
+                values["object_frame"],
+                values["pushing_points"],
+            )
+            out = allocate(
+                v=vel[0],
+                omega=vel[1],
+                G=frame[0:2],
+                y_axis=frame[2:4],
+                x_axis=frame[4:6],
+                p_left=pts[0:2],
+                p_right=pts[2:4],
+                tool_left=values["tool_left"],
+                tool_right=values["tool_right"],
+                k_e=self._k_e,
+                x_F=self._x_F,
+                y_F=self._y_F,
+            )
+            return values, out, None, None
+        plan = PushPlan.from_vector(values["plan"])
+        if plan is None:
+            return values, None, None, None
+        H_IO = object_homography(
+            corners=values["box_corners"], size=self._box_size
+        )
+        return values, None, plan, H_IO
+
+    def _calc(self, context, output, side):
+        shared = self._shared.Eval(context)
+        if shared is None:
             output.SetFromVector(np.zeros(2))
             return
-        vel, frame, pts = (
-            values["object_velocity"],
-            values["object_frame"],
-            values["pushing_points"],
-        )
-        out = allocate(
-            v=vel[0],
-            omega=vel[1],
-            G=frame[0:2],
-            y_axis=frame[2:4],
-            x_axis=frame[4:6],
-            p_left=pts[0:2],
-            p_right=pts[2:4],
-            tool_left=values["tool_left"],
-            tool_right=values["tool_right"],
-            k_e=self._k_e,
-            x_F=self._x_F,
-            y_F=self._y_F,
-        )
+        values, out, plan, H_IO = shared
         if self._box_size is None:
             output.SetFromVector(
                 out.v_tool_left if side == 0 else out.v_tool_right
             )
             return
-        plan = PushPlan.from_vector(values["plan"])
         if plan is None:
             output.SetFromVector(np.zeros(2))
             return
+        vel = values["object_velocity"]
         p_ref = reference_point(
             pushing_obj=plan.p_obj, reference=self._reference
-        )
-        H_IO = object_homography(
-            corners=values["box_corners"], size=self._box_size
         )
         v_point = rigid_pushing_point_velocity(
             v=vel[0],

@@ -103,3 +103,31 @@ def test_visual_position_of_point_is_the_vector_form(bench):
 
 def _rolled(cameras):
     return dataclasses.replace(cameras, theta=0.3)
+
+
+def test_desired_points_follow_a_new_state_and_rest(dut, bench):
+    """The arms' segments are read once per state, so a new state (an
+    update) gives new points; a segment that has ended gives its end point
+    with Xdot_sd zero, as the central difference does."""
+    cameras = bench.models.cameras
+    rng = np.random.default_rng(7)
+    context = dut.CreateDefaultContext()
+    context.SetTime(1.01)
+    for _ in range(2):
+        state = _state(Phase.ABOVE, True, rng)
+        dut.set_state(context, state)
+        for i, arm in enumerate(ARMS):
+            p, _ = desired_point(state=state, arm=state.arms[i], t=1.01)
+            np.testing.assert_array_equal(
+                dut.GetOutputPort(f"{arm}_X_sd").Eval(context),
+                visual_position_from_p_ClQ(cameras=cameras, p_ClQ=p),
+            )
+    state.clock = 2.0  # past t0 + T: at rest at p1
+    dut.set_state(context, state)
+    for i, arm in enumerate(ARMS):
+        np.testing.assert_array_equal(
+            dut.GetOutputPort(f"{arm}_X_sd").Eval(context),
+            visual_position_from_p_ClQ(cameras=cameras, p_ClQ=state.arms[i].p1),
+        )
+        Xdot_sd = dut.GetOutputPort(f"{arm}_Xdot_sd").Eval(context)
+        np.testing.assert_array_equal(Xdot_sd, np.zeros(3))

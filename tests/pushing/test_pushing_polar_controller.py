@@ -176,3 +176,32 @@ def test_pusher_allocation_matches_plain_functions():
     np.testing.assert_array_equal(
         dut.GetOutputPort("tool_velocity_left").Eval(context), [0.0, 0.0]
     )
+
+
+def test_law_evaluated_once_per_input_change(monkeypatch):
+    """The four outputs share one evaluation of the law, and a new input
+    gives a new one."""
+    plan = _plan(START)
+    dut, context = _dut(plan=plan)
+    calls = []
+    evaluate = dut._evaluate
+    monkeypatch.setattr(
+        dut, "_evaluate", lambda c: calls.append(1) or evaluate(c)
+    )
+    names = ("polar_state", "object_velocity", "pushing_points")
+    first = {n: dut.GetOutputPort(n).Eval(context) for n in names}
+    dut.GetOutputPort("object_frame").Eval(context)
+    assert len(calls) == 1
+    moved = _corners(np.array([0.5, 0.1, 0.2]))
+    dut.GetInputPort("box_corners").FixValue(context, moved.ravel())
+    x_moved = dut.GetOutputPort("polar_state").Eval(context)
+    dut.GetOutputPort("pushing_points").Eval(context)
+    assert len(calls) == 2
+    assert not np.allclose(x_moved, first["polar_state"])
+    np.testing.assert_allclose(
+        x_moved,
+        polar_state_from_corners(
+            corners=moved, target_corners=TARGET, y_obj=plan.y_obj, size=SIZE
+        ),
+        atol=1e-12,
+    )

@@ -51,3 +51,21 @@ def test_camera_image_changes_after_a_move():
     assert np.isclose(np.rad2deg(angle.angle()), 8.0)
     changed = np.any(images[0] != images[1], axis=2).mean()
     assert changed > 0.1, f"only {changed:.1%} of the pixels changed"
+
+
+def test_geometry_pose_follows_the_schedule():
+    """The poses SceneGraph reads are the schedule's, before and after a
+    move (one FramePoseVector per schedule entry)."""
+    scenario = Scenario(cameras_enabled=False)
+    scenario.stereo_head.moves = [HeadMove(time=1.0, rotation_deg=[0, 0, 8])]
+    built = BuildSceneDiagram(scenario=scenario)
+    context = built.diagram.CreateDefaultContext()
+    mount = built.diagram.GetSubsystemByName("stereo_head_mount")
+    sub = mount.GetMyContextFromRoot(context)
+    for t in (0.0, 0.999, 1.0, 2.0):
+        context.SetTime(t)
+        X_WH = mount.GetOutputPort("X_WH").Eval(sub)
+        poses = mount.GetOutputPort("geometry_pose").Eval(sub)
+        assert poses.value(mount.frame_id).IsExactlyEqualTo(X_WH)
+        expected = pose_at(schedule=mount._schedule, t=t)
+        assert X_WH.IsExactlyEqualTo(expected)

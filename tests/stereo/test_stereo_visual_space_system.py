@@ -224,3 +224,34 @@ def test_periodic_update_in_a_simulator(true_rig, cameras, camera_pose):
         dut.GetOutputPort("R_ClW").Eval(context), np.eye(3).reshape(9)
     )
     assert dut.get_rotation_estimate(context).residual_rms == np.inf
+
+
+def test_triangulated_once_per_change_of_the_pixels(
+    true_rig, cameras, camera_pose, monkeypatch
+):
+    """The four pixel outputs and the update share one triangulation; new
+    pixels give a new one."""
+    dut = make_dut(true_rig, cameras)
+    context = dut.CreateDefaultContext()
+    calls = []
+    measure = dut._calc_measurement
+    monkeypatch.setattr(
+        dut, "_calc_measurement", lambda c: calls.append(1) or measure(c)
+    )
+    fix_measurement(
+        dut, context, true_rig=true_rig, camera_pose=camera_pose,
+        p_WT=np.array([0.5, 0.0, 0.1]),
+    )  # fmt: skip
+    for name in ("X_s", "p_ClT", "J_img", "valid"):
+        dut.GetOutputPort(name).Eval(context)
+    sample(dut, context)
+    assert len(calls) == 1
+    p_WT = np.array([0.4, 0.1, 0.2])
+    fix_measurement(
+        dut, context, true_rig=true_rig, camera_pose=camera_pose, p_WT=p_WT
+    )
+    p_ClT = dut.GetOutputPort("p_ClT").Eval(context)
+    assert len(calls) == 2
+    np.testing.assert_allclose(
+        p_ClT, world_to_camera(p_WT, *camera_pose), atol=1e-9
+    )

@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from push_servo.stereo.monocular_fix import nearest_on_ray, predicted_point
 from push_servo.stereo.rotation_estimator import (
@@ -91,7 +92,9 @@ class StereoVisualSpace(LeafSystem):
     Timing (design choice): ``X_s``, ``p_ClT``, ``J_img`` and ``valid`` are
     pure output computations (direct feedthrough from the three pixel
     inputs; sampling and hold belong to the camera upstream), so that they
-    never lag the pixels they come from. ``p_WT`` has no direct feedthrough.
+    never lag the pixels they come from; the triangulation behind them is
+    done once per change of the pixels (a cache entry, ``measurement``).
+    ``p_WT`` has no direct feedthrough.
     The rotation estimate is discrete state, updated by a periodic discrete
     update every ``period`` seconds (the camera rate, e.g. 1/25 s): at each
     sample a valid pair (p_WT, p_ClT) enters a sliding window of
@@ -190,6 +193,17 @@ class StereoVisualSpace(LeafSystem):
                 self._right_valid,
             )
         } | {self.xd_ticket()}
+        # (valid, p_ClT), computed once per change of the pixels or the
+        # state for the outputs (each computed it anew before).
+        self._measurement = self.DeclareCacheEntry(
+            description="measurement",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make((False, np.zeros(3))),
+                calc=lambda c, v: v.set_value(self._calc_measurement(c)),
+            ),
+            prerequisites_of_calc=pixels,
+        )
+        pixels = {self._measurement.ticket()}
         self.DeclareVectorOutputPort(
             "X_s", 3, self._calc_X_s, prerequisites_of_calc=pixels
         )
@@ -237,8 +251,13 @@ class StereoVisualSpace(LeafSystem):
         return self._checked(p_ClT)
 
     def _measure(self, context):
-        """Returns (valid, p_ClT): the stereo fix, else the monocular one
-        held in the state."""
+        """Returns (valid, p_ClT) (the cache entry; p_ClT must not be
+        modified)."""
+        return self._measurement.Eval(context)
+
+    def _calc_measurement(self, context):
+        """(valid, p_ClT): the stereo fix, else the monocular one held in
+        the state."""
         if all(self._seen(context)):
             return self._stereo(context)
         mono = context.get_discrete_state(self._mono_index).get_value()

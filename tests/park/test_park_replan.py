@@ -115,14 +115,17 @@ def test_progress_is_measured_against_the_plan():
     assert made_progress(state)
 
 
-def test_the_arms_hold_over_a_hidden_box():
+def test_the_approach_goes_on_over_a_hidden_box():
+    """Over the box (ABOVE) nothing touches it either: the move goes on
+    from where it was last seen (wide seed 1001 held there until the
+    features were lost)."""
     bench = Bench()
     state, _ = _until(
         bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
     )
     t = state.t_last + bench.setup.period
-    held = _step(bench, state, t=t, **HIDDEN)
-    assert held.phase == Phase.ABOVE and not held.enabled
+    later = _step(bench, state, t=t, **HIDDEN)
+    assert later.phase == Phase.ABOVE and later.enabled
 
 
 def test_the_approach_goes_on_while_an_arm_hides_the_box():

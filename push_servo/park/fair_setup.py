@@ -57,6 +57,13 @@ REACH = 0.78
 """The farthest fingertip point from an arm's base, horizontally (m):
 the tool-down IK (``arm_ik``) solves to 0.81-0.82 m at every bearing and
 at fingertip heights 0.025-0.125 m; the shipped goal needs 0.78."""
+MIN_REACH = 0.53
+"""The nearest (m): the tool-down IK fails nearer than 0.40-0.45 m at
+fingertip heights 0.025-0.125 m (joint 4 folds to its 120 deg limit; -112
+deg at 0.45 m), and the approach's DOWN waypoint stands the fingertip
+radius and ``standoff`` (0.08 m) nearer the base than the face (wide seed
+1009: its face 0.47 m out, the arm folded and the fingertip met the
+table)."""
 
 
 def footprint(*, size, pose) -> np.ndarray:
@@ -68,7 +75,8 @@ def footprint(*, size, pose) -> np.ndarray:
 
 def _reach_problem(*, size, pose, bases) -> str:
     """Whether each arm reaches the half nearer to it of the box's face
-    that looks most towards the arms (the face a push ends on)."""
+    that looks most towards the arms (the face a push ends on), neither
+    beyond ``REACH`` nor nearer than ``MIN_REACH``."""
     corners = footprint(size=size, pose=pose)
     centre = np.asarray(pose[:2], float)
     towards = np.mean(bases, axis=0) - centre
@@ -77,8 +85,11 @@ def _reach_problem(*, size, pose, bases) -> str:
     for base in bases:
         near = min((a, b), key=lambda p: np.linalg.norm(p - base))
         point = 0.5 * (0.5 * (a + b) + near)
-        if np.linalg.norm(point - base) > REACH:
+        distance = float(np.linalg.norm(point - base))
+        if distance > REACH:
             return "the face towards the arms is out of their reach"
+        if distance < MIN_REACH:
+            return "the face towards the arms is too near their bases"
     return ""
 
 

@@ -117,7 +117,12 @@ def test_the_checks_name_what_they_refuse(draws):
     assert setup_problem(scenario=off) == "the box off the table"
     beside = at([0.6, 0.4, 0.0], [0.7, 0.4, 0.0])
     assert setup_problem(scenario=beside) == "the box not between the arms"
-    back = at([0.65, 0.0, 0.0], [0.45, 0.0, 0.0])
+    near = at([0.45, 0.0, 0.0], [0.55, 0.0, 0.0])
+    assert (
+        setup_problem(scenario=near)
+        == "the face towards the arms is too near their bases"
+    )
+    back = at([0.7, 0.0, 0.0], [0.55, 0.0, 0.0])
     assert setup_problem(scenario=back) == "the goal is not away from the arms"
     narrow = at(
         [0.55, 0.0, 0.0],

@@ -83,7 +83,7 @@ class WideRanges:
 
 
 RANGES = WideRanges()
-MAX_REDRAWS = 1000
+MAX_REDRAWS = 5000
 
 
 def _unit(rng) -> np.ndarray:

@@ -27,9 +27,10 @@ import os
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 from pathlib import Path
+
+from revisions import extract_package
 
 _ROOT = Path(__file__).resolve().parent.parent
 
@@ -78,16 +79,9 @@ def extract(revision: str, into: Path) -> Path:
     """The package of ``revision`` (``WT``: the working tree) in ``into``."""
     if revision == "WT":
         return _ROOT
-    archive = subprocess.run(
-        ["git", "archive", revision, "push_servo", "models", "diagrams"],
-        cwd=_ROOT,
-        check=True,
-        capture_output=True,
-    ).stdout
     target = into / revision.replace("/", "_").replace("~", "-")
     target.mkdir()
-    with tarfile.open(fileobj=__import__("io").BytesIO(archive)) as tar:
-        tar.extractall(target, filter="tar")
+    extract_package(revision, target)
     return target
 
 

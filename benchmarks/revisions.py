@@ -43,16 +43,9 @@ def load_revision(
         loaded = importlib.import_module(module)
         _drop_push_servo()
         return loaded
-    archive = subprocess.run(
-        ["git", "archive", revision, "push_servo", "models", "diagrams"],
-        cwd=_ROOT,
-        check=True,
-        capture_output=True,
-    ).stdout
     directory = tempfile.TemporaryDirectory(prefix="push_servo_rev_")
     _TEMPORARY.append(directory)
-    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        tar.extractall(directory.name, filter="tar")
+    extract_package(revision, Path(directory.name))
     sys.path.insert(0, directory.name)
     try:
         loaded = importlib.import_module(module)
@@ -73,3 +66,16 @@ def short_name(revision: str | None) -> str:
         capture_output=True,
         text=True,
     ).stdout.strip()
+
+
+def extract_package(revision: str, target: Path) -> None:
+    """Writes the package of ``revision`` (``push_servo``, ``models``,
+    ``diagrams``, from ``git archive``) into the directory ``target``."""
+    archive = subprocess.run(
+        ["git", "archive", revision, "push_servo", "models", "diagrams"],
+        cwd=_ROOT,
+        check=True,
+        capture_output=True,
+    ).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(target, filter="tar")

@@ -310,6 +310,18 @@ def search_turn(
         )
 
     x0 = state(0.0)
+
+    def turn_by(angle, x):  # the couple's turn by ``angle``, x after it
+        sense = 1 if angle > 0.0 else -1
+        return couple_turn(
+            H_IO=H_IO,
+            size=size,
+            p_arms=p_arms,
+            angle=angle,
+            slope=math.copysign(1.0, sense * (x[2] - x0[2])),
+            config=config,
+        )
+
     fallback, fallback_error = None, math.inf
     for angle in _candidate_turns(
         H_IO=H_IO, target=target, size=size, rho=x0[0], config=config
@@ -336,15 +348,7 @@ def search_turn(
                 if error < fallback_error:
                     fallback, fallback_error = (angle, x, predicted), error
             continue
-        sense = 1 if angle > 0.0 else -1
-        turn = couple_turn(
-            H_IO=H_IO,
-            size=size,
-            p_arms=p_arms,
-            angle=angle,
-            slope=math.copysign(1.0, sense * (x[2] - x0[2])),
-            config=config,
-        )
+        turn = turn_by(angle, x)
         if turn is None:
             continue
         if converges:
@@ -356,15 +360,7 @@ def search_turn(
         return turn, push, np.array([1.0, 0.0, 0.0, 0.0])
     if fallback is not None:
         angle, x, predicted = fallback
-        sense = 1 if angle > 0.0 else -1
-        turn = couple_turn(
-            H_IO=H_IO,
-            size=size,
-            p_arms=p_arms,
-            angle=angle,
-            slope=math.copysign(1.0, sense * (x[2] - x0[2])),
-            config=config,
-        )
+        turn = turn_by(angle, x)
         if turn is not None:
             push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
             return turn, push, _verdict(predicted.prediction)

@@ -50,14 +50,14 @@ def _rules(bench):
     )
 
 
-def test_the_search_finds_the_smallest_turn_that_parks():
+def _search(pose):
+    """(bench, size, corners, H_IO, search_turn's answer) for a box at
+    ``pose`` with the arms at home."""
     bench = Bench()
     size = bench.size[:2]
-    corners, _ = bench.corners(pose=POSE)
+    corners, _ = bench.corners(pose=pose)
     H_IO = object_homography(corners=corners, size=size)
-    markers = bench.frame(t=0.0, pose=POSE).markers
-    direct = _plan(bench, corners, may_turn=False)
-    assert isinstance(direct, Refused) or direct.prediction[0] < 0.5
+    markers = bench.frame(t=0.0, pose=pose).markers
     found = search_turn(
         H_IO=H_IO,
         target_corners=bench.models.target_corners,
@@ -66,6 +66,13 @@ def test_the_search_finds_the_smallest_turn_that_parks():
         config=bench.setup.config,
         rules=_rules(bench),
     )
+    return bench, size, corners, H_IO, found
+
+
+def test_the_search_finds_the_smallest_turn_that_parks():
+    bench, size, corners, H_IO, found = _search(POSE)
+    direct = _plan(bench, corners, may_turn=False)
+    assert isinstance(direct, Refused) or direct.prediction[0] < 0.5
     assert found is not None
     turn, push, verdict = found
     assert verdict[0] > 0.5
@@ -123,19 +130,7 @@ def test_when_no_turn_parks_the_one_that_ends_nearest_is_taken():
     """As many moves as it takes: the turn after which a push is
     predicted to end nearest the goal, and nearer than a push from here;
     the plan on the turned box's image predicts the same."""
-    bench = Bench()
-    size = bench.size[:2]
-    corners, _ = bench.corners(pose=FAR)
-    H_IO = object_homography(corners=corners, size=size)
-    markers = bench.frame(t=0.0, pose=FAR).markers
-    found = search_turn(
-        H_IO=H_IO,
-        target_corners=bench.models.target_corners,
-        p_arms=markers,
-        size=size,
-        config=bench.setup.config,
-        rules=_rules(bench),
-    )
+    bench, size, corners, H_IO, found = _search(FAR)
     assert found is not None
     turn, push, verdict = found
     assert verdict[0] < 0.5  # no turn parks it

@@ -1,8 +1,9 @@
 """One supervisor update: the bookkeeping and the current phase's step.
 
 ``advance`` is what ``PushSupervisor`` calls once per camera frame. It
-keeps the phase clock (which runs only while every feature is seen: when
-one is lost the arms hold still and the phase waits, P2 sec. V), follows a
+keeps the phase clock (which runs only while the features the phase needs
+are seen, ``features_seen``: when one is lost the arms hold still and the
+phase waits, P2 sec. V), follows a
 zoom of the cameras, gives up in WAIT when the features are never seen
 and in any phase when they stay lost for ``features_lost_timeout``,
 answers a move of the camera (``park.camera_move``), lets the approach
@@ -24,6 +25,7 @@ from push_servo.park.approach import (
 )
 from push_servo.park.camera_move import follow_camera_move
 from push_servo.park.phases import (
+    MOVES,
     TERMINAL,
     TRANSITIONS,
     Frame,
@@ -80,16 +82,10 @@ def follow_zoom(state: SupervisorState, *, zoom: float) -> None:
     state.plane_scale = zoom
 
 
-BOX_STILL = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
-"""Phases in which nothing touches the box: it is where it was last seen.
-The long moves over the box (LIFT, ABOVE) are the ones in which an arm
-most often hides it (wide seed 1001: the arm over the box hides a corner
-for the whole approach, and holding there ended "features lost")."""
-
-
 def features_seen(frame: Frame, phase: Phase) -> bool:
-    """Whether the frame shows what the phase needs: both markers in both
-    images always (the arms are servoed on them); the box in both images
+    """Whether the frame shows what the phase needs: both markers' points
+    always (the arms are servoed on them; a stereo or a monocular fix,
+    ``StereoVisualSpace``); the box in both images
     for a plan (WAIT fits the top plane), none in RETREAT (the markers
     move straight back along segments set at its start), else in the left
     image (P1's law is monocular)."""
@@ -102,12 +98,13 @@ def features_seen(frame: Frame, phase: Phase) -> bool:
 
 def box_as_last_seen(frame: Frame, state: SupervisorState) -> Frame:
     """The frame with the box where it was last seen in both images, when
-    an arm hides it during the approach (``BOX_STILL``: nothing touches
-    the box, so it has not moved; a zoom since is carried by the target
-    transfer, which for a change of the intrinsics maps every image point
-    exactly). Other frames are returned as they are."""
+    an arm hides it during the approach (``MOVES``: nothing touches the
+    box, so it has not moved; in LIFT and ABOVE, the long moves over it,
+    an arm hides it most often, wide seed 1001; a zoom since is carried
+    by the target transfer, which for a change of the intrinsics maps
+    every image point exactly). Other frames are returned as they are."""
     if (
-        state.phase not in BOX_STILL
+        state.phase not in MOVES
         or frame.stereo_box_ok
         or not all(frame.markers_valid)
         or not np.all(np.isfinite(state.seen_corners))

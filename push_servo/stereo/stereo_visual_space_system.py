@@ -9,6 +9,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from push_servo.stereo.monocular_fix import nearest_on_ray, predicted_point
+from push_servo.stereo.rig import project_points
 from push_servo.stereo.rotation_estimator import (
     RotationEstimate,
     estimate_R_ClW,
@@ -317,7 +318,7 @@ class StereoVisualSpace(LeafSystem):
         if not left_seen:
             valid, p_ClT = self._measure(context)
             if valid:
-                uv_l = (self._rig.K_l @ p_ClT)[:2] / p_ClT[2]
+                uv_l, _ = project_points(rig=self._rig, p_ClQ=p_ClT)
         output.SetFromVector(uv_l)
 
     # ----- the monocular fix -----------------------------------------------

@@ -10,15 +10,26 @@ its two bodies:
 - ``arm_table``: an arm (link or tool) on the table;
 - ``box_table`` and anything else are not recorded.
 
-The state holds, per class, the largest contact force seen (N) and the
-number of samples in contact.
+The state holds, per class, the largest contact force seen (N), the
+number of samples in contact, and the time and the two bodies (indices) of
+the first contact (NaN until one is seen): where a campaign's collision
+happened, in which phase and between which links.
 """
 
 import numpy as np
 from pydrake.multibody.plant import ContactResults
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 CLASSES = ("tool_box", "arm_box", "arm_arm", "arm_table")
+FIELDS = (
+    "max_force_N",
+    "samples",
+    "first_time_s",
+    "first_body_a",
+    "first_body_b",
+)
+"""The values recorded per class, in the output's order."""
 
 
 class ContactMonitor(LeafSystem):
@@ -32,8 +43,8 @@ class ContactMonitor(LeafSystem):
         output_ports:
         - contacts
 
-    ``contacts``: ``[max force (N), samples in contact]`` for each class of
-    ``CLASSES``, in that order.
+    ``contacts``: the ``FIELDS`` for each class of ``CLASSES``, in that
+    order.
     """
 
     def __init__(self, *, scene, period: float = 0.01):
@@ -52,7 +63,9 @@ class ContactMonitor(LeafSystem):
             "contact_results",
             plant.get_contact_results_output_port().Allocate(),
         )
-        self._state = self.DeclareDiscreteState(2 * len(CLASSES))
+        initial = np.zeros((len(CLASSES), len(FIELDS)))
+        initial[:, 2:] = np.nan
+        self._state = self.DeclareDiscreteState(initial.ravel())
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=0.0, update=self._update
         )
@@ -80,51 +93,74 @@ class ContactMonitor(LeafSystem):
             return "arm_table"
         return None
 
-    def _body_instance(self, geometry_id):
+    def _body(self, geometry_id):
         frame = self._inspector.GetFrameId(geometry_id)
-        return self._plant.GetBodyFromFrameId(frame).model_instance()
+        return self._plant.GetBodyFromFrameId(frame)
 
     def _contacts(self, results: ContactResults):
         plant = self._plant
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             yield (
-                plant.get_body(info.bodyA_index()).model_instance(),
-                plant.get_body(info.bodyB_index()).model_instance(),
+                plant.get_body(info.bodyA_index()),
+                plant.get_body(info.bodyB_index()),
                 float(np.linalg.norm(info.contact_force())),
             )
         for i in range(results.num_hydroelastic_contacts()):
             info = results.hydroelastic_contact_info(i)
             surface = info.contact_surface()
             yield (
-                self._body_instance(surface.id_M()),
-                self._body_instance(surface.id_N()),
+                self._body(surface.id_M()),
+                self._body(surface.id_N()),
                 float(np.linalg.norm(info.F_Ac_W().translational())),
             )
 
     def _update(self, context, discrete_state):
-        values = np.array(context.get_discrete_state(self._state).get_value())
+        state = context.get_discrete_state(self._state).get_value()
+        values = np.array(state).reshape(len(CLASSES), len(FIELDS))
         seen = set()
         for a, b, force in self._contacts(self._input.Eval(context)):
-            kind = self.classify(a, b)
+            kind = self.classify(a.model_instance(), b.model_instance())
             if kind is None:
                 continue
             k = CLASSES.index(kind)
-            values[2 * k] = max(values[2 * k], force)
+            values[k, 0] = max(values[k, 0], force)
+            if np.isnan(values[k, 2]):
+                values[k, 2:] = [context.get_time(), a.index(), b.index()]
             seen.add(k)
         for k in seen:
-            values[2 * k + 1] += 1.0
-        discrete_state.get_mutable_vector(self._state).SetFromVector(values)
+            values[k, 1] += 1.0
+        discrete_state.get_mutable_vector(self._state).SetFromVector(
+            values.ravel()
+        )
         return EventStatus.Succeeded()
 
 
-def contact_summary(values) -> dict:
-    """The monitor's output as ``{class: {max_force_N, samples}}``."""
-    values = np.asarray(values, float)
-    return {
-        kind: {
-            "max_force_N": float(values[2 * k]),
-            "samples": int(values[2 * k + 1]),
+def contact_summary(values, *, plant=None) -> dict:
+    """The monitor's output as ``{class: {max_force_N, samples,
+    first_time_s, first_bodies}}``; ``first_bodies`` names the first
+    contact's two bodies (with ``plant``; their indices without), or is
+    None before any contact."""
+    values = np.asarray(values, float).reshape(len(CLASSES), len(FIELDS))
+    summary = {}
+    for kind, (force, samples, first, a, b) in zip(
+        CLASSES, values, strict=True
+    ):
+        bodies = None
+        if not np.isnan(first):
+            bodies = [int(a), int(b)]
+            if plant is not None:
+                bodies = [_body_name(plant, i) for i in bodies]
+        summary[kind] = {
+            "max_force_N": float(force),
+            "samples": int(samples),
+            "first_time_s": None if np.isnan(first) else float(first),
+            "first_bodies": bodies,
         }
-        for k, kind in enumerate(CLASSES)
-    }
+    return summary
+
+
+def _body_name(plant, index: int) -> str:
+    body = plant.get_body(BodyIndex(index))
+    instance = plant.GetModelInstanceName(body.model_instance())
+    return f"{instance}::{body.name()}"

@@ -63,6 +63,7 @@ def run_park_episode(
     plant = built.scene.plant
     plant_context = plant.GetMyContextFromRoot(context)
     phase_times: dict[str, float] = {}
+    phase_log: list[tuple[float, str]] = [(0.0, Phase.WAIT.name)]
     max_tilt = [0.0]
     last = [Phase.WAIT, 0.0]
 
@@ -74,6 +75,8 @@ def run_park_episode(
         phase_times[last[0].name] = phase_times.get(last[0].name, 0.0) + (
             t - last[1]
         )
+        if phase != last[0]:
+            phase_log.append((t, phase.name))
         last[:] = [phase, t]
         tilt = box_pose_errors(
             plant=plant, plant_context=plant_context, scenario=scenario
@@ -97,6 +100,7 @@ def run_park_episode(
         built=built,
         context=context,
         phase_times=phase_times,
+        phase_log=phase_log,
         max_tilt=max_tilt[0],
         wall=wall,
     )
@@ -112,7 +116,15 @@ def _lost_time(built: ParkDiagram, context) -> float:
     return float(np.count_nonzero(lost) * LOG_PERIOD)
 
 
-def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
+def _phase_at(phase_log, t) -> str:
+    """The phase the log shows at time ``t`` (to its 0.25 s sampling)."""
+    names = [name for t0, name in phase_log if t0 <= t]
+    return names[-1] if names else phase_log[0][1]
+
+
+def park_report(
+    *, built: ParkDiagram, context, phase_times, phase_log, max_tilt, wall
+):
     """The JSON report of an episode (see README and issue 5)."""
     scenario = built.scenario
     plant = built.scene.plant
@@ -134,8 +146,14 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
     sim_time = context.get_time()
     monitor = built.contact_monitor
     contacts = contact_summary(
-        monitor.get_output_port().Eval(monitor.GetMyContextFromRoot(context))
+        monitor.get_output_port().Eval(monitor.GetMyContextFromRoot(context)),
+        plant=plant,
     )
+    for contact in contacts.values():
+        first = contact["first_time_s"]
+        contact["first_phase"] = (
+            None if first is None else _phase_at(phase_log, first)
+        )
     report = {
         "success": bool(
             position < SUCCESS_POSITION_M and abs(yaw) < SUCCESS_YAW_DEG
@@ -146,6 +164,8 @@ def park_report(*, built: ParkDiagram, context, phase_times, max_tilt, wall):
         "max_box_tilt_deg": max_tilt,
         "time_to_converge_s": sim_time if phase == Phase.DONE else None,
         "phase_times_s": phase_times,
+        # [t (s), phase entered], sampled at the progress steps (0.25 s).
+        "phase_log": [[t, name] for t, name in phase_log],
         "planned": plan is not None,
         # "planned", "refused" (no feasible push) or "not seen" (the box or
         # a marker never in both images).

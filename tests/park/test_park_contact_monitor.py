@@ -52,7 +52,7 @@ def test_resting_scene_records_no_contact_class(resting):
     _, _, values = resting
     summary = contact_summary(values)
     assert all(c["samples"] == 0 for c in summary.values()), summary
-    assert np.all(values == 0.0)
+    assert all(c["first_time_s"] is None for c in summary.values())
 
 
 def test_box_placed_on_a_fingertip_is_a_tool_box_contact():
@@ -76,10 +76,30 @@ def test_box_placed_on_a_fingertip_is_a_tool_box_contact():
     )
     assert summary["tool_box"]["samples"] > 0
     assert summary["tool_box"]["max_force_N"] > 0.0
+    named = contact_summary(
+        dut.get_output_port().Eval(dut.GetMyContextFromRoot(context)),
+        plant=plant,
+    )["tool_box"]
+    # The first contact: at the start, between the box and the fingertip.
+    assert 0.0 <= named["first_time_s"] < 0.02
+    assert sorted(named["first_bodies"]) == sorted(
+        [
+            "box::box",
+            plant.GetModelInstanceName(scene.arms[0].tool)
+            + "::"
+            + tip.body().name(),
+        ]
+    )
+    assert summary["arm_arm"]["first_bodies"] is None
 
 
 def test_summary_layout():
-    values = np.arange(8.0)
+    values = np.arange(20.0)
     summary = contact_summary(values)
     assert list(summary) == ["tool_box", "arm_box", "arm_arm", "arm_table"]
-    assert summary["arm_arm"] == {"max_force_N": 4.0, "samples": 5}
+    assert summary["arm_arm"] == {
+        "max_force_N": 10.0,
+        "samples": 11,
+        "first_time_s": 12.0,
+        "first_bodies": [13, 14],
+    }

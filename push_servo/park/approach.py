@@ -172,6 +172,7 @@ def _begin_contact(frame: Frame, state: SupervisorState) -> None:
     state.slip_zoom = frame.zoom
     state.turn_H0 = frame.H_IO.copy()
     state.turn_T0 = np.eye(3) if frame.transfer is None else frame.transfer
+    state.touch_t0 = state.clock
     state.reset_stall()
     state.settle = 0.0
 
@@ -312,7 +313,9 @@ def retreat_step(
             state.reset_stall()
             state.settle = 0.0
             return state, Phase.WAIT
-        state.outcome = Outcome.PUSH_STALLED
+        state.outcome = (
+            Outcome.PUSH_OVERDUE if state.overdue else Outcome.PUSH_STALLED
+        )
         return state, Phase.FAILED
     state.outcome = Outcome.PARKED
     return state, Phase.DONE

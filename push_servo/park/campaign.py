@@ -165,5 +165,6 @@ _SUPERVISOR_FAILURES = {
         Outcome.FEATURES_LOST,
         Outcome.APPROACH_BLOCKED,
         Outcome.CAMERA_MOVED,
+        Outcome.PUSH_OVERDUE,
     )
 }

@@ -84,6 +84,7 @@ class Outcome(enum.IntEnum):
     APPROACH_BLOCKED = 5
     PUSH_STALLED = 6
     CAMERA_MOVED = 7
+    PUSH_OVERDUE = 8
 
 
 OUTCOME_TEXT = {
@@ -99,6 +100,9 @@ OUTCOME_TEXT = {
     ),
     Outcome.PUSH_STALLED: "stalled: the push made no progress",
     Outcome.CAMERA_MOVED: "camera moved: goal no longer defined",
+    Outcome.PUSH_OVERDUE: (
+        "push overdue: too slow to park within its time budget"
+    ),
 }
 """One line per outcome, for reports."""
 MOVES = (Phase.LIFT, Phase.ABOVE, Phase.DOWN, Phase.CONTACT)
@@ -163,7 +167,8 @@ class SupervisorState:
     centre and top-face homography at the last update), ``slip`` (the
     sideways slip summed over the push, m) and ``slip_zoom`` (the zoom
     ``H_last`` was seen with). Stall monitor: ``stall_time`` without
-    progress, the best ``rho`` and ``|phi|`` so far, ``stalled``.
+    progress, the best ``rho`` and ``|phi|`` so far, ``stalled`` (and
+    ``overdue`` when the push ended by its time budget).
     ``pushes``: pushes planned so far; ``moves``: moves (pushes and
     turns) planned so far; ``move_rho``, ``move_phi``: ``rho`` (px) and
     ``|phi|`` (rad) when the current move was planned (the progress a
@@ -181,7 +186,9 @@ class SupervisorState:
 
     Watchdogs: ``outcome`` once the episode has ended; ``lost_time``, the
     time since the features were last all seen; ``blocked_time``, how
-    long a move's markers have stayed short of their waypoints.
+    long a move's markers have stayed short of their waypoints;
+    ``touch_t0``, the phase clock at contact (when the turn or the push
+    began: their time budgets, ``turn_phase.turn_overdue``).
 
     Turn first: ``turning`` while it is under way, ``turned`` once done,
     its ``turn_sense`` (+1 / -1, object frame), ``turn_phi0`` (phi_bar at
@@ -215,6 +222,7 @@ class SupervisorState:
     best_rho: float = _scalar()
     best_phi: float = _scalar()
     stalled: bool = _scalar(bool, False)
+    overdue: bool = _scalar(bool, False)
     turning: bool = _scalar(bool, False)
     turned: bool = _scalar(bool, False)
     turn_sense: int = _scalar(int)
@@ -226,6 +234,7 @@ class SupervisorState:
     turn_slope: float = _scalar()
     lost_time: float = _scalar()
     blocked_time: float = _scalar()
+    touch_t0: float = _scalar()
     seen_corners: np.ndarray = _vector((4, 2))
     seen_corners_right: np.ndarray = _vector((4, 2))
     seen_markers: np.ndarray = _vector((2, 2))
@@ -245,7 +254,7 @@ class SupervisorState:
 
     def reset_stall(self) -> None:
         self.stall_time = self.best_rho = self.best_phi = 0.0
-        self.stalled = False
+        self.stalled = self.overdue = False
 
 
 def initial_state(*, num_arms: int = 2) -> SupervisorState:

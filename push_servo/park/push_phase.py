@@ -20,8 +20,11 @@ model):
   (``pusher_leads``).
 
 The push ends (``RETREAT``) when the image errors stay under
-``rho_tol_px`` and ``phi_tol_deg`` for ``settle_time``, or when it stalls
-(``update_stall``).
+``rho_tol_px`` and ``phi_tol_deg`` for ``settle_time``, when it stalls
+(``update_stall``), or when it is overdue (``push_overdue``: a box that
+creeps, improving ``rho`` by a little now and then, resets the stall
+monitor for ever; shipped seed 4022 crept from 15 to 8 px in the last
+30 s of its 45).
 """
 
 import math
@@ -73,6 +76,30 @@ def pusher_leads(*, leads, turn_leads, turn, r_x, max_lead):
     capped = np.minimum(base, max_lead)
     applied = np.minimum(base + turn * np.asarray(r_x, float), max_lead)
     return applied, applied - capped
+
+
+def law_time(*, rho0: float, rho_tol: float, k_rho: float, max_speed: float):
+    """The time (s) P1's law takes to bring ``rho`` from ``rho0`` to
+    ``rho_tol`` (px) on a straight run at the goal (eq. 24 with alpha = 0:
+    ``rho' = -k_rho rho``), the speed capped at ``max_speed`` (px/s)."""
+    if rho0 <= rho_tol:
+        return 0.0
+    knee = max(max_speed / k_rho, rho_tol)
+    time = max(rho0 - knee, 0.0) / max_speed
+    return time + math.log(min(rho0, knee) / rho_tol) / k_rho
+
+
+def push_overdue(state: SupervisorState, config: ParkConfig) -> bool:
+    """Whether the push has run longer than its budget: ``law_time`` from
+    the ``rho`` it was planned at, plus ``stall_time`` (the stall monitor's
+    allowance, here for lagging the law in total)."""
+    budget = law_time(
+        rho0=state.move_rho,
+        rho_tol=config.rho_tol_px,
+        k_rho=config.k_rho,
+        max_speed=config.max_push_speed_px,
+    )
+    return state.clock - state.touch_t0 > budget + config.stall_time
 
 
 def update_stall(state: SupervisorState, *, x, setup: Setup) -> bool:
@@ -165,8 +192,11 @@ def push_step(
         and abs(math.degrees(x[2])) < config.phi_tol_deg
     )
     state.settle = state.settle + setup.period if done else 0.0
-    stalled = update_stall(state, x=x, setup=setup)
-    if state.settle >= config.settle_time or stalled:
+    update_stall(state, x=x, setup=setup)
+    if state.settle < config.settle_time and push_overdue(state, config):
+        # Ended as a stall: the retreat plans again if it made progress.
+        state.stalled = state.overdue = True
+    if state.settle >= config.settle_time or state.stalled:
         return start_retreat(frame, state, setup)
     plan = state.push_plan()
     x_obj = plan.x_obj

@@ -8,11 +8,14 @@ opposite pushes also hold the box in place. The commanded angle grows at
 that angle, not the box, so a box that runs ahead is not chased. They
 press ``turn_press`` into the faces. The box's turn is measured by the
 change of ``phi_bar``. Done when it stays within ``turn_tol_deg`` of the
-planned angle (or beyond) for ``settle_time``, or stops growing for
-``stall_time``. A zoom during the turn is followed by carrying the
-contact-time homography through the change of the target transfer
-(``homography_after_zoom``). P1 has no such move: it is ours
-(``pushing.box_rotation``).
+planned angle (or beyond) for ``settle_time``, when it stops growing for
+``stall_time``, or when it is overdue (``turn_overdue``: a box that turns
+only by creeps resets the stall monitor again and again; wide seed 1003
+spent 40 s in TURN so). Then the arms retreat and the push is planned
+from the image, whatever the turn has reached. A zoom during the turn is
+followed by carrying the contact-time homography through the change of
+the target transfer (``homography_after_zoom``). P1 has no such move: it
+is ours (``pushing.box_rotation``).
 """
 
 import math
@@ -40,6 +43,14 @@ from push_servo.pushing.pushing_points import object_to_image
 _CONSTANT_RHO = 1e6
 
 
+def turn_overdue(state: SupervisorState, config) -> bool:
+    """Whether the turn has run longer than its budget: the planned angle
+    at ``turn_rate_deg_s`` plus ``stall_time`` (the stall monitor's own
+    allowance, here for lagging behind the commanded rate in total)."""
+    planned = math.degrees(state.turn_target) / config.turn_rate_deg_s
+    return state.clock - state.touch_t0 > planned + config.stall_time
+
+
 def turn_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
@@ -63,7 +74,11 @@ def turn_step(
     stalled = update_stall(
         state, x=np.array([_CONSTANT_RHO, 0.0, goal - turned]), setup=setup
     )
-    if state.settle >= config.settle_time or stalled:
+    if (
+        state.settle >= config.settle_time
+        or stalled
+        or turn_overdue(state, config)
+    ):
         state.reset_stall()
         return start_retreat(frame, state, setup)
     last = state.turn_angle

@@ -20,7 +20,7 @@ from push_servo.park.phases import (
     unpack_state,
 )
 from push_servo.park.planner import Move, plan
-from push_servo.park.push_phase import push_step
+from push_servo.park.push_phase import law_time, push_step
 from push_servo.park.steps import STEPS, advance
 from push_servo.pushing.plan import PushPlan
 from push_servo.scene.scenario import ParkConfig, Scenario
@@ -45,11 +45,15 @@ def _run(
     markers=None,
     state=None,
     valid=None,
+    polar_at=None,
 ):
     """Advances the supervisor over frames at the camera rate (the box
-    standing still at ``pose``) until ``until(state)``. The markers follow
+    standing still at ``pose``, or at ``pose(state, t)``) until
+    ``until(state)``. The markers follow
     their desired points exactly (or ``markers(state, t)``); the features
-    are seen while ``valid(state, t)`` (always by default). Returns the
+    are seen while ``valid(state, t)`` (always by default). The polar
+    state is ``polar_at(state, t)`` (None: the polar law's), else
+    ``polar_in_push`` in PUSH. Returns the
     state and the phases visited, in order."""
     if state is None:
         state = initial_state()
@@ -60,9 +64,11 @@ def _run(
         pushing = state.phase == Phase.PUSH
         frame = bench.frame(
             t=t,
-            pose=pose,
+            pose=pose(state, t) if callable(pose) else pose,
             plan=state.plan if state.push_plan() else None,
-            polar_state=polar_in_push if pushing else None,
+            polar_state=polar_at(state, t)
+            if polar_at
+            else (polar_in_push if pushing else None),
             valid=True if valid is None else valid(state, t),
             markers_W=markers(state, t)
             if markers
@@ -176,6 +182,41 @@ def test_a_turn_is_followed_by_a_lift_and_a_new_plan():
     ]
 
 
+def test_a_turn_that_only_creeps_ends_at_its_time_budget():
+    """The box turns the planned way, but only by a step of 0.5 deg every
+    2 s (improving the stall monitor's |phi| each time): the
+    stall monitor alone never ends the turn (wide seed 1003 sat 40 s in
+    TURN); its budget does, the planned angle at the commanded rate plus
+    stall_time, and the push is planned next."""
+    bench = Bench()
+    config = bench.setup.config
+    start = (0.625, 0.021, 117.1)
+    began = {}
+
+    def creeping(state, t):
+        if state.phase != Phase.TURN:
+            return (*start[:2], start[2] + began.get("yaw", 0.0))
+        began.setdefault("t", t)
+        began.setdefault("clock", state.clock)
+        steps = math.floor((t - began["t"]) / 2.0)
+        began["yaw"] = state.turn_sense * 0.5 * steps
+        return (*start[:2], start[2] + began["yaw"])
+
+    state, visited = _run(
+        bench,
+        pose=creeping,
+        until=lambda s: "clock" in began and s.phase != Phase.TURN,
+        t_max=120.0,
+    )
+    assert visited[-2:] == [Phase.TURN, Phase.RETREAT]
+    planned = math.degrees(state.turn_target) / config.turn_rate_deg_s
+    spent = state.clock - began["clock"]
+    budget = planned + config.stall_time
+    assert budget <= spent <= budget + 2 * bench.setup.period
+    # It had turned, by creeps, less than planned (not a settled turn).
+    assert abs(began["yaw"]) < math.degrees(state.turn_target)
+
+
 @functools.cache
 def _pushing_state() -> SupervisorState:
     state, _ = _run(Bench(), pose=START, until=lambda s: s.phase == Phase.PUSH)
@@ -202,6 +243,89 @@ def test_a_stall_ends_the_push_and_the_episode_fails():
     # It gave up after stall_time, not before.
     stall = bench.setup.config.stall_time
     assert state.clock - start >= stall
+
+
+@pytest.mark.parametrize("rho0", [1.5, 60.0, 160.0, 400.0])
+def test_law_time_is_the_time_of_the_capped_law(rho0):
+    """The closed form against Euler steps of rho' = -min(k rho, v_max)."""
+    k, v_max, tol, dt = 0.25, 40.0, 2.0, 1e-4
+    rho, t = rho0, 0.0
+    while rho > tol:
+        rho -= min(k * rho, v_max) * dt
+        t += dt
+    dut = law_time(rho0=rho0, rho_tol=tol, k_rho=k, max_speed=v_max)
+    assert dut == pytest.approx(t, rel=1e-4, abs=2 * dt)
+
+
+def test_a_push_that_only_creeps_ends_at_its_time_budget():
+    """rho falls by 0.6 px every 2 s (each step improves the stall
+    monitor's best rho): the stall monitor alone never ends the push
+    (shipped seed 4022 crept so until the 45 s limit); its budget does,
+    the law's time from the planned rho plus stall_time. The push made
+    progress and left an error another move can take: a new plan."""
+    bench = Bench()
+    config = bench.setup.config
+    state = _pushing(bench)
+    start, rho0 = state.clock, state.move_rho
+    t0 = state.t_last
+
+    def creeping(s, t):
+        if s.phase != Phase.PUSH:
+            return None
+        return [rho0 - 0.6 * math.floor((t - t0) / 2.0), 0.0, 0.01]
+
+    state, visited = _run(
+        bench,
+        pose=START,
+        polar_in_push=None,
+        state=state,
+        until=lambda s: s.phase != Phase.PUSH,
+        t_max=t0 + 120.0,
+        polar_at=creeping,
+    )
+    assert visited[-1] == Phase.RETREAT and state.overdue
+    budget = config.stall_time + law_time(
+        rho0=rho0,
+        rho_tol=config.rho_tol_px,
+        k_rho=config.k_rho,
+        max_speed=config.max_push_speed_px,
+    )
+    spent = state.clock - start
+    assert budget <= spent <= budget + 2 * bench.setup.period
+    state, visited = _run(
+        bench,
+        pose=START,
+        state=state,
+        until=lambda s: s.phase != Phase.RETREAT,
+        t_max=state.t_last + 30.0,
+    )
+    assert state.phase == Phase.WAIT and not state.overdue
+
+
+def test_an_overdue_push_with_nothing_left_to_take_is_named():
+    """A push that creeps but is overdue near the goal (rho under
+    terminal_rho_px, phi small): no other move can take what is left, and
+    the episode ends with the outcome "push overdue"."""
+    bench = Bench()
+    state = _pushing(bench)
+    state.move_rho = 9.0
+    t0 = state.t_last
+
+    def creeping(s, t):
+        if s.phase not in (Phase.PUSH, Phase.RETREAT):
+            return None
+        return [8.0 - 0.6 * math.floor((t - t0) / 2.0), 0.0, 0.01]
+
+    state, visited = _run(
+        bench,
+        pose=START,
+        state=state,
+        until=lambda s: s.phase in (Phase.DONE, Phase.FAILED),
+        t_max=t0 + 60.0,
+        polar_at=creeping,
+    )
+    assert visited[-2:] == [Phase.RETREAT, Phase.FAILED]
+    assert state.outcome == Outcome.PUSH_OVERDUE
 
 
 def _run_from(bench, state, *, polar_state, t_max=30.0):

@@ -3,12 +3,12 @@
 The box moves at most a few pixels per camera frame (``max_push_speed_px``
 is 40 px/s, 1.6 px at 25 Hz; a turn at 8 deg/s moves a corner 200 px from
 the centre by 1.1 px), and while a feature is lost the arms hold still, so
-the box stays where it was. When the box's top corners all jump by more
-than ``CAMERA_JUMP_PX`` between two frames in which it is seen, the
-camera moved (a zoom, which the target transfer measures, is told apart
-by its change of scale). Everything the supervisor keeps in the nominal
-3-D frame of the left camera (the top plane, the waypoints, the desired
-points) is then stale:
+the box stays where it was. When the box's top corners and both markers
+all jump by more than ``CAMERA_JUMP_PX`` between two frames (the markers
+alone while an arm hides the box), the camera moved (a zoom, which the
+target transfer measures, is told apart by its change of scale).
+Everything the supervisor keeps in the nominal 3-D frame of the left
+camera (the top plane, the waypoints, the desired points) is then stale:
 
 - without fiducials the goal is only defined in the old image: the arms
   hold where they are and the episode ends, "camera moved: goal no longer
@@ -39,8 +39,8 @@ from push_servo.park.phases import (
 from push_servo.park.top_plane import fit_top_plane
 
 CAMERA_JUMP_PX = 15.0
-"""The jump (px) of every box corner in one frame that only a move of the
-camera explains (the module note)."""
+"""The jump (px) of every box corner and marker in one frame that only a
+move of the camera explains (the module note)."""
 
 
 def camera_jumped(*, corners_then, corners_now, jump_px=CAMERA_JUMP_PX):
@@ -65,30 +65,43 @@ def explained_by_zoom(*, corners_then, corners_now, scale, centre) -> bool:
 def follow_camera_move(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> Phase | None:
-    """Checks the frame against the last one with the box (left image) and
-    both markers seen and answers a move of the camera (module note): the
-    new phase, or None when the camera did not move. Updates what is
-    remembered of the last frames seen (the right image's corners only
-    from a frame that shows the box there too).
+    """Checks the frame against the last one with both markers seen and
+    answers a move of the camera (module note): the new phase, or None
+    when the camera did not move. ``frame`` is the frame as seen (not
+    ``steps.box_as_last_seen``'s: corners filled in from memory cannot
+    jump). The markers are compared, and the box's left corners too when
+    both frames show the box; while an arm hides the box the markers alone
+    tell (wide seed 1005: the head moved while an arm hid the box in
+    ABOVE, the move went unseen and the arms drove at stale waypoints
+    into the box). Updates what is remembered of the last frames seen (the
+    box's corners and the transfer only from frames that show it, the
+    right image's corners only from one that shows it there too).
 
     Between two such frames the box has not moved by more than it moves in
-    one frame: while one of them is lost the arms hold still (the phase
+    one frame, nor a marker by more than an approach moves it (0.15 m/s,
+    6 mm at 25 Hz): while a marker is lost the arms hold still (the phase
     clock stops), so a jump across a loss is still a jump.
     """
-    if not frame.features_ok:
+    if not all(frame.markers_valid):
         return None
-    then = np.vstack([state.seen_corners, state.seen_markers])
-    now = np.vstack([frame.corners_left, frame.markers])
+    box_now = bool(frame.box_valid[0])
+    then, now = [state.seen_markers], [frame.markers]
+    if box_now and state.box_seen_last:
+        then.append(state.seen_corners)
+        now.append(frame.corners_left)
+    then, now = np.vstack(then), np.vstack(now)
     zoom_then = state.seen_zoom
-    state.seen_corners = np.asarray(frame.corners_left, float).copy()
     state.seen_markers = np.asarray(frame.markers, float).copy()
+    state.seen_zoom = frame.zoom
+    state.box_seen_last = box_now
+    if box_now:
+        state.seen_corners = np.asarray(frame.corners_left, float).copy()
+        state.seen_transfer = (
+            np.eye(3) if frame.transfer is None else np.array(frame.transfer)
+        )
     if frame.stereo_box_ok:
         state.seen_corners_right = np.asarray(frame.corners_right, float)
         state.seen_corners_right = state.seen_corners_right.copy()
-    state.seen_transfer = (
-        np.eye(3) if frame.transfer is None else np.array(frame.transfer)
-    )
-    state.seen_zoom = frame.zoom
     phase = state.phase
     if phase == Phase.WAIT and state.moves == 0 or phase in TERMINAL:
         return None  # Nothing planned from the old view yet, or over.

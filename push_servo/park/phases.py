@@ -180,7 +180,8 @@ class SupervisorState:
     target transfer (and its zoom) at the last frame that showed the box
     (left) and both markers, and the right corners at the last that showed
     the box in both images (the approach also moves from them while an arm
-    hides the box, ``steps.box_as_last_seen``);
+    hides the box, ``steps.box_as_last_seen``); ``box_seen_last``, whether
+    the last frame with both markers showed the box (left);
     ``camera_moves`` seen so far; ``replan`` once the retreat after one
     must plan again.
 
@@ -240,6 +241,7 @@ class SupervisorState:
     seen_markers: np.ndarray = _vector((2, 2))
     seen_transfer: np.ndarray = _vector((3, 3))
     seen_zoom: float = _scalar()
+    box_seen_last: bool = _scalar(bool, False)
     camera_moves: int = _scalar(int)
     replan: bool = _scalar(bool, False)
     arms: tuple[ArmState, ...] = dc.field(default=(), metadata={"kind": "arms"})

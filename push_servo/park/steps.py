@@ -126,6 +126,7 @@ def advance(
     """The supervisor's state after the update at ``frame.t``."""
     state = state.copy()
     config = setup.config
+    seen = frame
     frame = box_as_last_seen(frame, state)
     ok = features_seen(frame, state.phase)
     dt = frame.t - state.t_last
@@ -150,7 +151,7 @@ def advance(
         phase = Phase.FAILED  # The arms already hold still.
         state.outcome = Outcome.FEATURES_LOST
     elif ok and phase not in TERMINAL:
-        moved = follow_camera_move(frame, state, setup)
+        moved = follow_camera_move(seen, state, setup)
         if moved is not None:
             return dc.replace(state, phase=moved)
         state, phase = STEPS[phase](frame, state, setup)

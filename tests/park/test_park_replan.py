@@ -228,6 +228,38 @@ def test_a_camera_move_with_fiducials_backs_off_and_plans_again():
     assert not state.replan
 
 
+def test_a_camera_move_while_an_arm_hides_the_box_is_seen():
+    """In ABOVE an arm hides the box (in both images) as the head moves:
+    the markers alone show the jump (wide seed 1005 drove its arms at the
+    stale waypoints into the box), with and without fiducials. Without
+    the move, the same hidden frames go on in ABOVE."""
+    bench = Bench()
+    state = _step(bench, initial_state(), t=0.04)
+    state, _ = _until(bench, state, lambda s: s.clock > 1.0, t_max=5.0)
+    assert state.phase == Phase.ABOVE
+    t = state.t_last + bench.setup.period
+    hidden = _step(bench, state, t=t, **HIDDEN)
+    assert hidden.phase == Phase.ABOVE and hidden.enabled
+    moved = _moved_bench()
+    t += bench.setup.period
+    markers = bench.tracked_markers_W(state=hidden, t=t)
+    frame = dc.replace(
+        moved.frame(t=t, pose=START, markers_W=markers), **HIDDEN
+    )
+    after = advance(frame, hidden, bench.setup)
+    assert after.phase == Phase.FAILED
+    assert after.outcome == Outcome.CAMERA_MOVED
+    with_fiducials = advance(
+        dc.replace(frame, transfer=np.eye(3)), hidden, bench.setup
+    )
+    assert with_fiducials.phase == Phase.WAIT
+    assert with_fiducials.camera_moves == 1
+    still = dc.replace(
+        bench.frame(t=t, pose=START, markers_W=markers), **HIDDEN
+    )
+    assert advance(still, hidden, bench.setup).phase == Phase.ABOVE
+
+
 def test_a_zoom_is_not_a_camera_move():
     rng = np.random.default_rng(3)
     then = rng.uniform(100, 500, (4, 2))

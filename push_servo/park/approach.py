@@ -206,10 +206,10 @@ def move_step(
     standoff = config.fingertip_radius + config.standoff
     behind, height, after = {
         Phase.LIFT: (standoff, config.clearance, Phase.ABOVE),
-        Phase.ABOVE: (standoff, 0.0, Phase.DOWN),
+        Phase.ABOVE: (standoff, setup.models.push_height, Phase.DOWN),
         Phase.DOWN: (
             config.fingertip_radius - config.preload,
-            0.0,
+            setup.models.push_height,
             Phase.CONTACT,
         ),
     }[phase]
@@ -256,7 +256,7 @@ def start_retreat(
             frame=frame,
             setup=setup,
             behind=config.fingertip_radius + config.retreat,
-            height=0.0,
+            height=setup.models.push_height,
             speed=config.approach_speed,
             start=arm.pd,
         )

@@ -40,6 +40,7 @@ from push_servo.park.phases import (
     polar_gains,
 )
 from push_servo.park.supervisor import PushSupervisor
+from push_servo.park.top_plane import push_height
 from push_servo.perception.box_detection import (
     BoxDetectionParams,
     detect_box_top,
@@ -58,9 +59,21 @@ from push_servo.scene.scenario import ParkConfig
 class NominalModels(NominalServo):
     """Everything the controller is given instead of calibration: the
     visual servo's nominal models (``NominalServo``) and the box's rough
-    top-face size."""
+    top-face size and height."""
 
     box_size: tuple[float, float]
+    box_height: float
+
+
+def marker_above_fingertip(*, plant) -> float:
+    """The distance (m, to a micrometre) from the tool's fingertip centre
+    to its marker, in the nominal arm's tool model (both frames fixed in
+    the tool body)."""
+    p = [
+        plant.GetFrameByName(name).GetFixedPoseInBodyFrame().translation()
+        for name in ("marker", "fingertip")
+    ]
+    return round(float(np.linalg.norm(p[0] - p[1])), 6)
 
 
 class TargetNotFound(ConfigError):
@@ -299,6 +312,12 @@ def BuildParkController(
                 cameras=nominal.cameras,
                 target_corners=corners_T,
                 box_size=nominal.box_size,
+                push_height=push_height(
+                    box_height=nominal.box_height,
+                    marker_above_fingertip=marker_above_fingertip(
+                        plant=nominal.arms[0].plant
+                    ),
+                ),
             ),
             config=config,
             period=period,

@@ -130,6 +130,7 @@ def make_nominal_models(
     return NominalModels(
         **{f.name: getattr(servo, f.name) for f in dc.fields(NominalServo)},
         box_size=tuple(scenario.box.size[:2]),
+        box_height=float(scenario.box.size[2]),
     )
 
 

@@ -364,6 +364,9 @@ class SupervisorModels:
     cameras: VirtualCameras
     target_corners: np.ndarray
     box_size: tuple[float, float]
+    push_height: float = 0.0
+    """How far above the top plane (nominal m) the markers push, turn and
+    retreat (``top_plane.push_height``)."""
 
 
 @dc.dataclass(frozen=True)

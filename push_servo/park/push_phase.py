@@ -184,6 +184,7 @@ def push_step(
     """PUSH: one update of the closed-loop push (module docstring)."""
     state = state.copy()
     config, rig = setup.config, setup.models.rig
+    height = setup.models.push_height
     plane = plane_of(state)
     x = frame.polar_state
     done = (
@@ -211,13 +212,14 @@ def push_step(
         # lifted to the top plane.
         q_contact = behind_contact(arm, behind=config.fingertip_radius)
         contact, uv = waypoint(
-            frame=frame, rig=rig, plane=plane, q_obj=q_contact
+            frame=frame, rig=rig, plane=plane, q_obj=q_contact, height=height
         )
         ahead, _ = waypoint(
             frame=frame,
             rig=rig,
             plane=plane,
             q_obj=behind_contact(arm, behind=config.fingertip_radius - _PROBE),
+            height=height,
         )
         y3 = (ahead - contact) / np.linalg.norm(ahead - contact)
         x3 = np.cross(plane.n, y3)
@@ -230,6 +232,7 @@ def push_step(
                 rig=rig,
                 plane=plane,
                 q_obj=q_contact + _PROBE * x_obj,
+                height=height,
             )
             x3_obj = (across - contact) / np.linalg.norm(across - contact)
             v3 = v3 + slip_speed * x3_obj

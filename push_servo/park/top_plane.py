@@ -56,6 +56,21 @@ def lift_pixel(
     return ray * (plane.d + height) / denominator
 
 
+def push_height(*, box_height: float, marker_above_fingertip: float):
+    """The markers' height above the top plane (m) at which the fingertips
+    push at the box's mid-height, or 0 when that would take the markers
+    below the top face (tall boxes: the fingertips then push above the
+    mid-height, as they do with the marker at the top face).
+
+    The tool's marker sits ``marker_above_fingertip`` above the fingertip
+    centre. With the marker at the top face, a box lower than twice that
+    puts the fingertip near the table: 0.022 m of clearance under a
+    0.117 m box, which the arm's tracking error in DOWN took up (wide seed
+    1007: the fingertip on the table at 250 N).
+    """
+    return max(0.0, marker_above_fingertip - 0.5 * box_height)
+
+
 def point_above(
     *, rig: StereoRig, plane: Plane, uv: np.ndarray, height: float
 ) -> np.ndarray:

@@ -104,7 +104,9 @@ def turn_step(
             p_obj=behind_contact(arm, behind=press), angle=sense * angle
         )
         uv = object_to_image(H_IO=H0, p=q)
-        new = point_above(rig=models.rig, plane=plane, uv=uv, height=0.0)
+        new = point_above(
+            rig=models.rig, plane=plane, uv=uv, height=models.push_height
+        )
         current = arm.pd + arm.vd * setup.period
         arm.pd = current
         arm.vd = (new - current) / setup.period

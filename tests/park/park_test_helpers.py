@@ -45,6 +45,7 @@ class Bench:
 
     scenario: Scenario = dc.field(default_factory=Scenario)
     config: ParkConfig | None = None
+    push_height: float = 0.0
 
     def __post_init__(self):
         head = self.scenario.stereo_head
@@ -58,6 +59,7 @@ class Bench:
             cameras=virtual_cameras(rig=self.rig),
             target_corners=target,
             box_size=self.size[:2],
+            push_height=self.push_height,
         )
         config = self.config or self.scenario.park
         self.setup = Setup(

@@ -22,6 +22,7 @@ from push_servo.park.phases import (
 from push_servo.park.planner import Move, plan
 from push_servo.park.push_phase import law_time, push_step
 from push_servo.park.steps import STEPS, advance
+from push_servo.park.top_plane import push_height
 from push_servo.pushing.plan import PushPlan
 from push_servo.scene.scenario import ParkConfig, Scenario
 
@@ -494,3 +495,43 @@ def test_no_face_towards_the_arms_is_refused():
     )
     assert visited == [Phase.WAIT, Phase.FAILED]
     assert state.outcome == Outcome.REFUSED
+
+
+@pytest.mark.parametrize("box_height", [0.10, 0.117, 0.15, 0.20])
+def test_the_fingertips_push_at_mid_height_or_with_the_marker_at_the_top(
+    box_height,
+):
+    """The tool's marker 0.075 m above its fingertip: the fingertip centre
+    at the box's mid-height (low boxes) or the marker at the top face."""
+    marker_above = 0.075
+    dut = push_height(
+        box_height=box_height, marker_above_fingertip=marker_above
+    )
+    fingertip = box_height + dut - marker_above
+    assert dut >= 0.0
+    assert fingertip == pytest.approx(max(box_height / 2, box_height - 0.075))
+
+
+def test_down_and_the_push_hold_the_markers_at_the_push_height():
+    """With a push height, DOWN's and CONTACT's segments end that far
+    above the top plane, and the push's desired points stay there."""
+    height = 0.02
+    bench = Bench(push_height=height)
+    state, visited = _run(
+        bench, pose=START, until=lambda s: s.phase == Phase.CONTACT
+    )
+    plane = plane_of(state)
+    for arm in state.arms:
+        assert plane.n @ arm.p1 - plane.d == pytest.approx(height, abs=1e-9)
+    state, _ = _run(
+        bench, pose=START, state=state, until=lambda s: s.phase == Phase.PUSH
+    )
+    state, _ = _run(
+        bench,
+        pose=START,
+        state=state,
+        until=lambda s: s.clock > state.clock + 1.0,
+    )
+    assert state.phase == Phase.PUSH
+    for arm in state.arms:
+        assert plane.n @ arm.pd - plane.d == pytest.approx(height, abs=1e-6)

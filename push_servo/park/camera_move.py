@@ -100,8 +100,7 @@ def follow_camera_move(
             np.eye(3) if frame.transfer is None else np.array(frame.transfer)
         )
     if frame.stereo_box_ok:
-        state.seen_corners_right = np.asarray(frame.corners_right, float)
-        state.seen_corners_right = state.seen_corners_right.copy()
+        state.seen_corners_right = np.array(frame.corners_right, float)
     phase = state.phase
     if phase == Phase.WAIT and state.moves == 0 or phase in TERMINAL:
         return None  # Nothing planned from the old view yet, or over.

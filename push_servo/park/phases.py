@@ -189,7 +189,7 @@ class SupervisorState:
     time since the features were last all seen; ``blocked_time``, how
     long a move's markers have stayed short of their waypoints;
     ``touch_t0``, the phase clock at contact (when the turn or the push
-    began: their time budgets, ``turn_phase.turn_overdue``).
+    began: their time budgets, ``push_phase.over_budget``).
 
     Turn first: ``turning`` while it is under way, ``turned`` once done,
     its ``turn_sense`` (+1 / -1, object frame), ``turn_phi0`` (phi_bar at

@@ -89,17 +89,26 @@ def law_time(*, rho0: float, rho_tol: float, k_rho: float, max_speed: float):
     return time + math.log(min(rho0, knee) / rho_tol) / k_rho
 
 
+def over_budget(
+    state: SupervisorState, config: ParkConfig, *, planned: float
+) -> bool:
+    """Whether the move in contact (a turn or a push, begun at
+    ``touch_t0``) has run longer than its budget: its ``planned`` duration
+    (s) plus ``stall_time`` (the stall monitor's allowance, here for
+    lagging the plan in total)."""
+    return state.clock - state.touch_t0 > planned + config.stall_time
+
+
 def push_overdue(state: SupervisorState, config: ParkConfig) -> bool:
-    """Whether the push has run longer than its budget: ``law_time`` from
-    the ``rho`` it was planned at, plus ``stall_time`` (the stall monitor's
-    allowance, here for lagging the law in total)."""
-    budget = law_time(
+    """Whether the push is ``over_budget``, planned at ``law_time`` from the
+    ``rho`` it was planned at."""
+    planned = law_time(
         rho0=state.move_rho,
         rho_tol=config.rho_tol_px,
         k_rho=config.k_rho,
         max_speed=config.max_push_speed_px,
     )
-    return state.clock - state.touch_t0 > budget + config.stall_time
+    return over_budget(state, config, planned=planned)
 
 
 def update_stall(state: SupervisorState, *, x, setup: Setup) -> bool:

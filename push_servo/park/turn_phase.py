@@ -31,7 +31,7 @@ from push_servo.park.phases import (
     SupervisorState,
     target_in_view,
 )
-from push_servo.park.push_phase import update_stall
+from push_servo.park.push_phase import over_budget, update_stall
 from push_servo.park.top_plane import point_above
 from push_servo.pushing.box_rotation import (
     heading_error,
@@ -44,11 +44,10 @@ _CONSTANT_RHO = 1e6
 
 
 def turn_overdue(state: SupervisorState, config) -> bool:
-    """Whether the turn has run longer than its budget: the planned angle
-    at ``turn_rate_deg_s`` plus ``stall_time`` (the stall monitor's own
-    allowance, here for lagging behind the commanded rate in total)."""
+    """Whether the turn is ``over_budget``, planned as its angle at
+    ``turn_rate_deg_s``."""
     planned = math.degrees(state.turn_target) / config.turn_rate_deg_s
-    return state.clock - state.touch_t0 > planned + config.stall_time
+    return over_budget(state, config, planned=planned)
 
 
 def turn_step(

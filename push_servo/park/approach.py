@@ -2,8 +2,8 @@
 
 - ``wait_step`` (WAIT): plans from the current image (``park.planner``),
   fits the top plane and starts the first move: ``LIFT`` (straight up by
-  ``clearance``) after a push or a turn, when the fingertips stand beside
-  the box at push height, else ``ABOVE``.
+  ``clearance``) when the fingertips stand beside the box at push height
+  (after a push or a turn), else ``ABOVE``.
 - ``move_step`` (LIFT, ABOVE, DOWN, CONTACT): once every arm's segment has
   ended (and settled for ``segment_settle_time``), starts the next one:
   to ``clearance`` above and ``standoff`` behind the contact point, down
@@ -16,6 +16,8 @@
 
 Each step is pure: it returns a new state and the next phase.
 """
+
+import dataclasses as dc
 
 import numpy as np
 
@@ -36,7 +38,10 @@ from push_servo.park.phases import (
 from push_servo.park.planner import Refused, plan
 from push_servo.park.top_plane import Plane, fit_top_plane
 from push_servo.pushing.plan import refused_plan
-from push_servo.pushing.polar_state import polar_state_from_corners
+from push_servo.pushing.polar_state import (
+    apply_homography,
+    polar_state_from_corners,
+)
 
 REPLAN_RHO_PX = 5.0
 REPLAN_PHI_DEG = 2.0
@@ -104,8 +109,6 @@ def wait_step(
         state.outcome = Outcome.REFUSED
         return state, Phase.FAILED
     state.prediction = move.prediction
-    # After a push or a turn the fingertips stand beside the box.
-    lift = state.moves > 0
     state.moves += 1
     state.move_rho, state.move_phi = float(x[0]), abs(float(x[2]))
     if move.turn is None:
@@ -119,6 +122,14 @@ def wait_step(
     )
     state.plane_n, state.plane_d = plane.n, plane.d
     state.plane_scale = frame.zoom
+    # After a push or a turn the fingertips stand beside the box: lift
+    # them first (not when the arms stand above it, where a plan after
+    # a move of the camera or out of the box's view begins, park.view).
+    lift = state.moves > 1 and min(
+        float(plane.n @ p - plane.d) for p in frame.p_ClT
+    ) < (setup.models.push_height + 0.5 * config.clearance)
+    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+        arm.view_p = np.asarray(p, float).copy()  # The box is seen from here.
     for arm, pusher in zip(state.arms, move.pushers, strict=True):
         arm.pusher = pusher
         arm.point = move.push.p_obj[pusher].copy()
@@ -221,12 +232,32 @@ def move_step(
             setup=setup,
             behind=behind,
             height=height,
-            # These moves take min_segment_time: the timing the shipped
-            # campaign parks with (the speed-limited timing, 1.875 x
-            # distance / speed, was never in effect for them; see README).
-            speed=None,
+            # DOWN and CONTACT take min_segment_time: the timing the
+            # shipped campaign parks with (the speed-limited timing, 1.875
+            # x distance / speed, was never in effect for them; see
+            # README). The move over to the next contact point after a
+            # LIFT is at the approach speed, as the first one from WAIT:
+            # in min_segment_time, 0.3-0.5 m over the box to a new face
+            # asked 1-2 m/s of the arms, which left their markers 0.35 m
+            # behind and drove a fingertip onto the table (wide seed 1005
+            # after a move of the camera).
+            speed=config.approach_speed if phase == Phase.LIFT else None,
         )
     return state, after
+
+
+def box_last_seen(frame: Frame, state: SupervisorState) -> Frame:
+    """The frame with the box's corners where they were last seen (left,
+    and right as last seen there), carried through any change of the
+    target transfer since (a zoom maps every image point exactly)."""
+    left, right = state.seen_corners, state.seen_corners_right
+    if frame.transfer is not None:
+        M = np.asarray(frame.transfer) @ np.linalg.inv(state.seen_transfer)
+        left = apply_homography(H=M, p=left)
+        right = apply_homography(H=M, p=right)
+    return dc.replace(
+        frame, corners_left=left, corners_right=right, box_valid=(True, True)
+    )
 
 
 def hold_here(frame: Frame, state: SupervisorState, setup: Setup) -> None:
@@ -292,15 +323,23 @@ def made_progress(state: SupervisorState) -> bool:
 def retreat_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
-    """RETREAT: once back, DONE; after a turn, WAIT to plan the push; after
+    """RETREAT: once back, DONE; after a turn, WAIT to plan the push; on
+    the way back into the box's view (``park.view``), WAIT as soon as both
+    images show the box; after
     a stalled push that made progress (``made_progress``) and left an
     error another move can take (``worth_another_move``), WAIT to plan
     again from the new image (turn, push, re-plan); else FAILED."""
+    if state.regaining and frame.stereo_box_ok:
+        # Back in view of the box (park.view): plan from here.
+        state = state.copy()
+        state.regaining = state.replan = False
+        hold_here(frame, state, setup)
+        return state, Phase.WAIT
     if not segments_done(state, margin=0.0):
         return state, Phase.RETREAT
     state = state.copy()
-    if state.replan:  # After a move of the camera.
-        state.replan = False
+    if state.replan:  # After a move of the camera or out of view.
+        state.replan = state.regaining = False
         return state, Phase.WAIT
     if state.turning:
         state.turning = False

@@ -18,7 +18,9 @@ camera (the top plane, the waypoints, the desired points) is then stale:
   new view (``phases.target_in_view``): the supervisor re-fits the top
   plane, holds each desired point where its marker is seen now, backs the
   fingertips off the faces if they touch the box (TURN, PUSH; before,
-  they hold) and plans again from the new image (WAIT).
+  they hold) and plans again from the new image (WAIT), backing the arms
+  out of the box's view first if they hide it (``park.view``: the points
+  the last plan saw the box from are carried into the new view).
 
 P2 sec. III-F shows the stereo servo recovering from such a change of the
 extrinsics; this is the same recovery carried into parking.
@@ -91,6 +93,9 @@ def follow_camera_move(
         now.append(frame.corners_left)
     then, now = np.vstack(then), np.vstack(now)
     zoom_then = state.seen_zoom
+    seen_p = [arm.seen_p.copy() for arm in state.arms]
+    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+        arm.seen_p = np.asarray(p, float).copy()
     state.seen_markers = np.asarray(frame.markers, float).copy()
     state.seen_zoom = frame.zoom
     state.box_seen_last = box_now
@@ -114,6 +119,11 @@ def follow_camera_move(
     ):
         return None  # A zoom: ``steps.follow_zoom`` carries it.
     state.camera_moves += 1
+    # Where each marker saw the box from, as seen from the new view: its
+    # offset from the marker is kept (the arms did not move; a turn of
+    # the head of a few degrees turns the offset by as much).
+    for then_p, arm in zip(seen_p, state.arms, strict=True):
+        arm.view_p = arm.seen_p + (arm.view_p - then_p)
     if frame.transfer is None:
         hold_here(frame, state, setup)
         state.outcome = Outcome.CAMERA_MOVED

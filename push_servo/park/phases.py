@@ -49,7 +49,15 @@ TRANSITIONS: dict[Phase, tuple[Phase, ...]] = {
     # Plan from the image: the first move, or FAILED when no push is
     # feasible or the features are never seen.
     # DONE when a turn left the box parked.
-    Phase.WAIT: (Phase.LIFT, Phase.ABOVE, Phase.DONE, Phase.FAILED),
+    # RETREAT to where the box was last planned from, when an arm hides it
+    # (park.view).
+    Phase.WAIT: (
+        Phase.LIFT,
+        Phase.ABOVE,
+        Phase.RETREAT,
+        Phase.DONE,
+        Phase.FAILED,
+    ),
     # A move whose markers stay short of their waypoints is blocked.
     Phase.LIFT: (Phase.ABOVE, Phase.FAILED),
     Phase.ABOVE: (Phase.DOWN, Phase.FAILED),
@@ -65,9 +73,11 @@ TRANSITIONS: dict[Phase, tuple[Phase, ...]] = {
 }
 """The phases each phase's step may hand over to (besides staying).
 Besides, ``steps.advance`` ends any phase in FAILED when the features stay
-lost for longer than ``features_lost_timeout``, and
+lost for longer than ``features_lost_timeout``,
 ``camera_move.follow_camera_move`` answers a move of the camera from any
-phase (FAILED without fiducials, else RETREAT and a new plan)."""
+phase (FAILED without fiducials, else RETREAT and a new plan), and
+``view.regain_view`` backs the arms out of the view of a box they hide
+(TURN, PUSH, WAIT -> RETREAT, then a new plan)."""
 
 TERMINAL = (Phase.DONE, Phase.FAILED)
 
@@ -136,7 +146,12 @@ class ArmState:
     ``TURN`` and ``PUSH``. ``pusher``: the pushing point it takes (0 left,
     1 right). ``turn_lead``: the turning part of its lead applied at the
     last update (m). ``point``, ``inward``: its contact point and push
-    direction in object coordinates (m).
+    direction in object coordinates (m). ``view_p``: where its marker
+    stood when the current move was planned (the box was then seen in
+    both images, ``park.view``); ``seen_p``: its marker's point at the last
+    frame that showed both markers (a move of the camera re-expresses
+    ``view_p`` from it, ``park.camera_move``). Both nominal 3-D, left
+    camera frame, like every point here.
     """
 
     p0: np.ndarray = _vector((3,))
@@ -149,6 +164,8 @@ class ArmState:
     turn_lead: float = _scalar()
     point: np.ndarray = _vector((2,))
     inward: np.ndarray = _vector((2,))
+    view_p: np.ndarray = _vector((3,))
+    seen_p: np.ndarray = _vector((3,))
 
 
 @dc.dataclass
@@ -183,7 +200,8 @@ class SupervisorState:
     hides the box, ``steps.box_as_last_seen``); ``box_seen_last``, whether
     the last frame with both markers showed the box (left);
     ``camera_moves`` seen so far; ``replan`` once the retreat after one
-    must plan again.
+    (or out of the box's view) must plan again; ``regaining`` while the
+    arms go back to where the box was seen from (``park.view``).
 
     Watchdogs: ``outcome`` once the episode has ended; ``lost_time``, the
     time since the features were last all seen; ``blocked_time``, how
@@ -244,6 +262,7 @@ class SupervisorState:
     box_seen_last: bool = _scalar(bool, False)
     camera_moves: int = _scalar(int)
     replan: bool = _scalar(bool, False)
+    regaining: bool = _scalar(bool, False)
     arms: tuple[ArmState, ...] = dc.field(default=(), metadata={"kind": "arms"})
 
     def copy(self) -> "SupervisorState":

@@ -6,7 +6,8 @@ are seen, ``features_seen``: when one is lost the arms hold still and the
 phase waits, P2 sec. V), follows a
 zoom of the cameras, gives up in WAIT when the features are never seen
 and in any phase when they stay lost for ``features_lost_timeout``,
-answers a move of the camera (``park.camera_move``), lets the approach
+answers a move of the camera (``park.camera_move``), backs the arms out
+of the view of a box they hide (``park.view``), lets the approach
 go on from where the box was last seen while an arm hides it
 (``box_as_last_seen``), and calls the step
 of the current phase from ``STEPS``. Every hand-over
@@ -18,6 +19,7 @@ import dataclasses as dc
 import numpy as np
 
 from push_servo.park.approach import (
+    box_last_seen,
     move_step,
     plane_of,
     retreat_step,
@@ -37,7 +39,7 @@ from push_servo.park.phases import (
 from push_servo.park.push_phase import push_step
 from push_servo.park.top_plane import plane_after_zoom, zoom_depth_scale
 from push_servo.park.turn_phase import turn_step
-from push_servo.pushing.polar_state import apply_homography
+from push_servo.park.view import regain_view
 
 
 def _stay(frame: Frame, state: SupervisorState, setup: Setup):
@@ -77,6 +79,7 @@ def follow_zoom(state: SupervisorState, *, zoom: float) -> None:
     for arm in state.arms:
         arm.p0, arm.p1 = arm.p0 * S, arm.p1 * S
         arm.pd, arm.vd = arm.pd * S, arm.vd * S
+        arm.view_p, arm.seen_p = arm.view_p * S, arm.seen_p * S
     plane = plane_after_zoom(plane=plane_of(state), k=k)
     state.plane_n, state.plane_d = plane.n, plane.d
     state.plane_scale = zoom
@@ -101,8 +104,8 @@ def box_as_last_seen(frame: Frame, state: SupervisorState) -> Frame:
     an arm hides it during the approach (``MOVES``: nothing touches the
     box, so it has not moved; in LIFT and ABOVE, the long moves over it,
     an arm hides it most often, wide seed 1001; a zoom since is carried
-    by the target transfer, which for a change of the intrinsics maps
-    every image point exactly). Other frames are returned as they are."""
+    by the target transfer, ``approach.box_last_seen``). Other frames are
+    returned as they are."""
     if (
         state.phase not in MOVES
         or frame.stereo_box_ok
@@ -110,14 +113,7 @@ def box_as_last_seen(frame: Frame, state: SupervisorState) -> Frame:
         or not np.all(np.isfinite(state.seen_corners))
     ):
         return frame
-    left, right = state.seen_corners, state.seen_corners_right
-    if frame.transfer is not None:
-        M = np.asarray(frame.transfer) @ np.linalg.inv(state.seen_transfer)
-        left = apply_homography(H=M, p=left)
-        right = apply_homography(H=M, p=right)
-    return dc.replace(
-        frame, corners_left=left, corners_right=right, box_valid=(True, True)
-    )
+    return box_last_seen(frame, state)
 
 
 def advance(
@@ -150,6 +146,10 @@ def advance(
     ):
         phase = Phase.FAILED  # The arms already hold still.
         state.outcome = Outcome.FEATURES_LOST
+    elif not ok and phase not in TERMINAL:
+        regained = regain_view(seen, state, setup)
+        if regained is not None:
+            return dc.replace(state, phase=regained)
     elif ok and phase not in TERMINAL:
         moved = follow_camera_move(seen, state, setup)
         if moved is not None:

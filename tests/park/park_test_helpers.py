@@ -14,10 +14,13 @@ import numpy as np
 from push_servo.park.motion import desired_point
 from push_servo.park.phases import (
     Frame,
+    Phase,
     Setup,
     SupervisorModels,
+    initial_state,
     polar_gains,
 )
+from push_servo.park.steps import advance
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.polar_state import canonical_corners
 from push_servo.scene.scenario import ParkConfig, Scenario
@@ -141,3 +144,66 @@ class Bench:
             box_size=self.size[:2],
             **polar,
         )
+
+
+START = (0.52, 0.02, 93.0)  # the default scenario's start pose
+# A frame's changes that hide the box in both images.
+HIDDEN = dict(
+    box_valid=(False, False),
+    corners_left=np.full((4, 2), np.nan),
+    corners_right=np.full((4, 2), np.nan),
+)
+
+
+def step_frame(bench, state, *, t, pose=START, polar_state=None, **frame_kw):
+    """One update on the bench's frame at ``t`` (markers on their desired
+    points), changed by ``frame_kw``."""
+    frame = bench.frame(
+        t=t,
+        pose=pose,
+        plan=state.plan if state.push_plan() else None,
+        polar_state=polar_state,
+        markers_W=bench.tracked_markers_W(state=state, t=t),
+    )
+    frame = dc.replace(frame, **frame_kw)
+    return advance(frame, state, bench.setup)
+
+
+def step_until(bench, state, done, *, t_max, pose=START, polar=None, **kw):
+    """Steps at the camera rate until ``done(state)``; ``polar(state, t)``
+    scripts the polar state in PUSH and RETREAT. Returns the state and the
+    phases visited."""
+    t = state.t_last
+    visited = [state.phase]
+    while not done(state) and t < t_max:
+        t += bench.setup.period
+        scripted = state.phase in (Phase.PUSH, Phase.RETREAT)
+        x = polar(state, t) if polar and scripted else None
+        state = step_frame(bench, state, t=t, pose=pose, polar_state=x, **kw)
+        if state.phase != visited[-1]:
+            visited.append(state.phase)
+    return state, visited
+
+
+def into_push(bench):
+    """The state at the first frame of the default episode's PUSH."""
+    state, _ = step_until(
+        bench, initial_state(), lambda s: s.phase == Phase.PUSH, t_max=30.0
+    )
+    assert state.phase == Phase.PUSH
+    return state
+
+
+def moved_bench(*, turn_deg=6.0, shift=(0.0, 0.03, 0.0)) -> Bench:
+    """The default bench with its head turned about the vertical and
+    shifted (the same box, arms and target image)."""
+    scenario = Scenario()
+    head = scenario.stereo_head
+    look = np.asarray(head.look_at, float) - head.position
+    c, s = np.cos(np.radians(turn_deg)), np.sin(np.radians(turn_deg))
+    look = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ look
+    position = np.asarray(head.position, float) + shift
+    scenario.stereo_head = dc.replace(
+        head, position=position.tolist(), look_at=(position + look).tolist()
+    )
+    return Bench(scenario=scenario)

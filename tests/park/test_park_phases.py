@@ -183,6 +183,33 @@ def test_a_turn_is_followed_by_a_lift_and_a_new_plan():
     ]
 
 
+def test_the_move_over_after_a_lift_keeps_to_the_approach_speed():
+    """After a turn the arms lift and move over to the push's contact
+    points: that segment takes the approach speed's time (1.875 x
+    distance / speed: the minimum-jerk peak at approach_speed), not
+    min_segment_time (wide seed 1005: 0.4 m in 0.5 s threw a fingertip
+    onto the table); the short DOWN after it keeps min_segment_time."""
+    config = dc.replace(ParkConfig(), stall_time=1.0)
+    bench = Bench(config=config)
+    state, _ = _run(
+        bench,
+        pose=(0.625, 0.021, 117.1),  # the box does not turn: a stall
+        until=lambda s: s.phase == Phase.ABOVE and s.moves == 2,
+    )
+    for arm in state.arms:
+        distance = float(np.linalg.norm(arm.p1 - arm.p0))
+        assert distance > 0.1  # over to another face
+        peak = 1.875 * distance / arm.T
+        assert peak == pytest.approx(config.approach_speed, rel=1e-9)
+    state, _ = _run(
+        bench,
+        pose=(0.625, 0.021, 117.1),
+        state=state,
+        until=lambda s: s.phase == Phase.DOWN,
+    )
+    assert all(arm.T == config.min_segment_time for arm in state.arms)
+
+
 def test_a_turn_that_only_creeps_ends_at_its_time_budget():
     """The box turns the planned way, but only by a step of 0.5 deg every
     2 s (improving the stall monitor's |phi| each time): the

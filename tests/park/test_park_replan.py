@@ -5,62 +5,25 @@ box. On synthetic frames, without a simulation."""
 import dataclasses as dc
 
 import numpy as np
-from park_test_helpers import Bench
+from park_test_helpers import (
+    HIDDEN,
+    START,
+    Bench,
+    into_push,
+    moved_bench,
+    step_frame,
+    step_until,
+)
 
 from push_servo.park.approach import made_progress
 from push_servo.park.camera_move import camera_jumped, explained_by_zoom
 from push_servo.park.phases import Outcome, Phase, initial_state
 from push_servo.park.steps import advance
-from push_servo.scene.scenario import Scenario
-
-START = (0.52, 0.02, 93.0)
-# A frame's changes that hide the box in both images.
-HIDDEN = dict(
-    box_valid=(False, False),
-    corners_left=np.full((4, 2), np.nan),
-    corners_right=np.full((4, 2), np.nan),
-)
-
-
-def _step(bench, state, *, t, pose=START, polar_state=None, **frame_kw):
-    frame = bench.frame(
-        t=t,
-        pose=pose,
-        plan=state.plan if state.push_plan() else None,
-        polar_state=polar_state,
-        markers_W=bench.tracked_markers_W(state=state, t=t),
-    )
-    frame = dc.replace(frame, **frame_kw)
-    return advance(frame, state, bench.setup)
-
-
-def _until(bench, state, done, *, t_max, pose=START, polar=None, **kw):
-    """Steps at the camera rate until ``done(state)``; ``polar(state, t)``
-    scripts the polar state in PUSH and RETREAT. Returns the state and the
-    phases visited."""
-    t = state.t_last
-    visited = [state.phase]
-    while not done(state) and t < t_max:
-        t += bench.setup.period
-        scripted = state.phase in (Phase.PUSH, Phase.RETREAT)
-        x = polar(state, t) if polar and scripted else None
-        state = _step(bench, state, t=t, pose=pose, polar_state=x, **kw)
-        if state.phase != visited[-1]:
-            visited.append(state.phase)
-    return state, visited
-
-
-def _in_push(bench):
-    state, _ = _until(
-        bench, initial_state(), lambda s: s.phase == Phase.PUSH, t_max=30.0
-    )
-    assert state.phase == Phase.PUSH
-    return state
 
 
 def test_the_plan_remembers_the_image_errors_it_started_from():
     bench = Bench()
-    state = _step(bench, initial_state(), t=0.04)
+    state = step_frame(bench, initial_state(), t=0.04)
     assert state.phase == Phase.ABOVE
     # The default start is ~0.22 m from the goal: tens of pixels.
     assert 20.0 < state.move_rho < 200.0
@@ -69,7 +32,7 @@ def test_the_plan_remembers_the_image_errors_it_started_from():
 
 def test_a_stalled_push_that_made_progress_plans_again():
     bench = Bench()
-    state = _in_push(bench)
+    state = into_push(bench)
     rho0 = state.move_rho
     t_push = state.t_last
 
@@ -78,7 +41,7 @@ def test_a_stalled_push_that_made_progress_plans_again():
         rho = rho0 - 10.0 * min(t - t_push, 2.0)
         return [rho, 0.0, 0.05]
 
-    state, visited = _until(
+    state, visited = step_until(
         bench,
         state,
         lambda s: s.phase in (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
@@ -91,9 +54,9 @@ def test_a_stalled_push_that_made_progress_plans_again():
 
 def test_a_stalled_push_without_progress_still_fails():
     bench = Bench()
-    state = _in_push(bench)
+    state = into_push(bench)
     stuck = [state.move_rho + 1.0, 0.0, state.move_phi + 0.01]
-    state, visited = _until(
+    state, visited = step_until(
         bench,
         state,
         lambda s: s.phase in (Phase.WAIT, Phase.FAILED),
@@ -120,20 +83,20 @@ def test_the_approach_goes_on_over_a_hidden_box():
     from where it was last seen (wide seed 1001 held there until the
     features were lost)."""
     bench = Bench()
-    state, _ = _until(
+    state, _ = step_until(
         bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
     )
     t = state.t_last + bench.setup.period
-    later = _step(bench, state, t=t, **HIDDEN)
+    later = step_frame(bench, state, t=t, **HIDDEN)
     assert later.phase == Phase.ABOVE and later.enabled
 
 
 def test_the_approach_goes_on_while_an_arm_hides_the_box():
     bench = Bench()
-    state, _ = _until(
+    state, _ = step_until(
         bench, initial_state(), lambda s: s.phase == Phase.DOWN, t_max=10.0
     )
-    state, visited = _until(
+    state, visited = step_until(
         bench,
         state,
         lambda s: s.phase in (Phase.PUSH, Phase.FAILED),
@@ -147,41 +110,26 @@ def test_the_approach_goes_on_while_an_arm_hides_the_box():
     assert state.enabled
     # In the push the box must be seen: the arms hold.
     t = state.t_last + bench.setup.period
-    held = _step(bench, state, t=t, **HIDDEN)
+    held = step_frame(bench, state, t=t, **HIDDEN)
     assert not held.enabled and held.phase == Phase.PUSH
 
 
 def test_the_box_in_the_left_image_is_enough_to_push():
     bench = Bench()
-    state = _in_push(bench)
+    state = into_push(bench)
     t = state.t_last + bench.setup.period
     frame_kw = dict(box_valid=(True, False))
-    later = _step(bench, state, t=t, **frame_kw)
+    later = step_frame(bench, state, t=t, **frame_kw)
     assert later.enabled and later.phase == Phase.PUSH
     # Before the first plan both images are needed (the top plane).
-    waiting = _step(bench, initial_state(), t=0.04, **frame_kw)
+    waiting = step_frame(bench, initial_state(), t=0.04, **frame_kw)
     assert waiting.phase == Phase.WAIT and not waiting.enabled
-
-
-def _moved_bench(*, turn_deg=6.0, shift=(0.0, 0.03, 0.0)) -> Bench:
-    """The default bench with its head turned about the vertical and
-    shifted (the same box, arms and target image)."""
-    scenario = Scenario()
-    head = scenario.stereo_head
-    look = np.asarray(head.look_at, float) - head.position
-    c, s = np.cos(np.radians(turn_deg)), np.sin(np.radians(turn_deg))
-    look = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ look
-    position = np.asarray(head.position, float) + shift
-    scenario.stereo_head = dc.replace(
-        head, position=position.tolist(), look_at=(position + look).tolist()
-    )
-    return Bench(scenario=scenario)
 
 
 def test_a_camera_move_without_fiducials_ends_camera_moved():
     bench = Bench()
-    state = _in_push(bench)
-    moved = _moved_bench()
+    state = into_push(bench)
+    moved = moved_bench()
     t = state.t_last + bench.setup.period
     frame = moved.frame(
         t=t,
@@ -205,8 +153,8 @@ def test_a_camera_move_without_fiducials_ends_camera_moved():
 
 def test_a_camera_move_with_fiducials_backs_off_and_plans_again():
     bench = Bench()
-    state = _in_push(bench)
-    moved = _moved_bench()
+    state = into_push(bench)
+    moved = moved_bench()
     t = state.t_last + bench.setup.period
     markers = bench.tracked_markers_W(state=state, t=t)
     frame = moved.frame(t=t, pose=START, plan=state.plan, markers_W=markers)
@@ -217,7 +165,7 @@ def test_a_camera_move_with_fiducials_backs_off_and_plans_again():
     # The retreat starts where the markers are seen in the new view.
     for p, arm in zip(frame.p_ClT, after.arms, strict=True):
         np.testing.assert_allclose(arm.p0, p)
-    state, visited = _until(
+    state, visited = step_until(
         moved,
         after,
         lambda s: s.phase in (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
@@ -234,13 +182,13 @@ def test_a_camera_move_while_an_arm_hides_the_box_is_seen():
     stale waypoints into the box), with and without fiducials. Without
     the move, the same hidden frames go on in ABOVE."""
     bench = Bench()
-    state = _step(bench, initial_state(), t=0.04)
-    state, _ = _until(bench, state, lambda s: s.clock > 1.0, t_max=5.0)
+    state = step_frame(bench, initial_state(), t=0.04)
+    state, _ = step_until(bench, state, lambda s: s.clock > 1.0, t_max=5.0)
     assert state.phase == Phase.ABOVE
     t = state.t_last + bench.setup.period
-    hidden = _step(bench, state, t=t, **HIDDEN)
+    hidden = step_frame(bench, state, t=t, **HIDDEN)
     assert hidden.phase == Phase.ABOVE and hidden.enabled
-    moved = _moved_bench()
+    moved = moved_bench()
     t += bench.setup.period
     markers = bench.tracked_markers_W(state=hidden, t=t)
     frame = dc.replace(
@@ -279,17 +227,17 @@ def test_a_zoom_is_not_a_camera_move():
 
 def test_a_knocked_box_is_not_a_camera_move():
     bench = Bench()
-    state = _in_push(bench)
+    state = into_push(bench)
     t = state.t_last + bench.setup.period
     knocked = (START[0] + 0.1, START[1] + 0.05, START[2] + 10.0)
-    after = _step(bench, state, t=t, pose=knocked)
+    after = step_frame(bench, state, t=t, pose=knocked)
     assert after.camera_moves == 0 and after.phase == Phase.PUSH
 
 
 def test_the_retreat_needs_only_the_markers():
     bench = Bench()
-    state = _in_push(bench)
-    state, visited = _until(
+    state = into_push(bench)
+    state, visited = step_until(
         bench,
         state,
         lambda s: s.phase == Phase.RETREAT,
@@ -297,7 +245,7 @@ def test_the_retreat_needs_only_the_markers():
         polar=lambda s, t: [0.5, 0.0, 0.0],  # parked in the image
     )
     assert state.phase == Phase.RETREAT
-    state, visited = _until(
+    state, visited = step_until(
         bench,
         state,
         lambda s: s.phase in (Phase.DONE, Phase.FAILED),
@@ -312,8 +260,8 @@ def test_a_push_stalled_near_the_goal_is_not_redone():
     # Progress made, but what is left (5 px, 1 deg) is the law's last part:
     # a new approach would end no nearer, so the episode ends.
     bench = Bench()
-    state = _in_push(bench)
-    state, visited = _until(
+    state = into_push(bench)
+    state, visited = step_until(
         bench,
         state,
         lambda s: s.phase in (Phase.WAIT, Phase.FAILED),
@@ -329,7 +277,7 @@ def test_the_box_hidden_in_one_image_while_turning_is_no_camera_move():
     # arms go on; when the right sees it again, the box has moved on, and
     # that is no jump: the comparison is with the last left frame.
     bench = Bench()
-    state = _in_push(bench)
+    state = into_push(bench)
     t = state.t_last
     pose = np.array(START, float)
     for k in range(40):  # 1.6 s, the box carried 8 cm and turned 8 deg
@@ -351,11 +299,11 @@ def test_the_box_hidden_in_one_image_while_turning_is_no_camera_move():
 
 def test_a_camera_move_over_the_box_holds_and_plans_again():
     bench = Bench()
-    state, _ = _until(
+    state, _ = step_until(
         bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
     )
-    state, _ = _until(bench, state, lambda s: s.t_last > 0.6, t_max=5.0)
-    moved = _moved_bench()
+    state, _ = step_until(bench, state, lambda s: s.t_last > 0.6, t_max=5.0)
+    moved = moved_bench()
     t = state.t_last + bench.setup.period
     markers = bench.tracked_markers_W(state=state, t=t)
     frame = moved.frame(t=t, pose=START, markers_W=markers)

@@ -1,0 +1,91 @@
+"""Regaining the view of a box that the arms themselves hide.
+
+While a feature is lost the arms hold still (P2 sec. V), which is right
+for a short loss with a cause of its own (an occluder, a zoom). But when
+both markers are seen and the box is not, the arms are what hides it, and
+holding still keeps it hidden until ``features_lost_timeout`` ends the
+episode (wide seeds 1001 and 1008 in a turn; 1005 and 1007 in the plan
+after a move of the camera, where the held arms stood over the box). So:
+
+- in ``TURN`` or ``PUSH``, once the box has been hidden for
+  ``VIEW_WAIT_S``, the fingertips back off the faces (``RETREAT``) and
+  the supervisor plans again;
+- in ``WAIT`` (a plan after the first), each marker goes straight back to
+  ``view_p``, where it stood when the current move was planned: both
+  images showed the box from there (``RETREAT``, then ``WAIT`` again as
+  soon as both images show the box). Standing there already and still
+  hidden, the features-lost watchdog names the outcome.
+
+Nothing here needs more than the images and the markers' own 3-D points;
+a move of the camera re-expresses ``view_p`` (``park.camera_move``).
+"""
+
+import numpy as np
+
+from push_servo.park.approach import box_last_seen, start_retreat
+from push_servo.park.motion import start_segment
+from push_servo.park.phases import (
+    TOUCHING,
+    Frame,
+    Phase,
+    Setup,
+    SupervisorState,
+)
+
+VIEW_WAIT_S = 0.5
+"""How long (s) a touching phase waits for a box hidden by the arms to
+reappear before it backs off: 12 frames at 25 Hz, longer than the one
+or two frames a detection drops on its own, far shorter than
+``features_lost_timeout``."""
+
+
+def hidden_by_arms(frame: Frame, phase: Phase) -> bool:
+    """Whether the box is missing from an image the phase needs while
+    both markers are seen (in WAIT both images, else the left)."""
+    if not all(frame.markers_valid):
+        return False
+    if phase == Phase.WAIT:
+        return not frame.stereo_box_ok
+    return not frame.box_valid[0]
+
+
+def regain_view(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> Phase | None:
+    """The phase that takes the arms out of the box's view (module note),
+    or None when there is nothing to do. Updates ``state``."""
+    phase = state.phase
+    if not hidden_by_arms(frame, phase):
+        return None
+    if phase in TOUCHING:
+        if state.lost_time < VIEW_WAIT_S:
+            return None
+        for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+            arm.pd = np.asarray(p, float).copy()
+            arm.vd = np.zeros(3)
+        state.turning = state.turned = False
+        state.reset_stall()
+        state.settle = 0.0
+        state.replan = True
+        # The box has not moved since it was last seen: the arms held.
+        _, phase = start_retreat(box_last_seen(frame, state), state, setup)
+        return phase
+    if phase != Phase.WAIT or state.moves == 0:
+        return None
+    far = max(
+        float(np.linalg.norm(np.asarray(p) - arm.view_p))
+        for p, arm in zip(frame.p_ClT, state.arms, strict=True)
+    )
+    if far <= setup.config.approach_tolerance:
+        return None  # Back where the plan saw the box: the watchdog.
+    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+        start_segment(
+            arm,
+            start=np.asarray(p, float),
+            end=arm.view_p.copy(),
+            clock=state.clock,
+            speed=setup.config.approach_speed,
+            min_time=setup.config.min_segment_time,
+        )
+    state.replan = state.regaining = True
+    return Phase.RETREAT

@@ -114,6 +114,25 @@ def draw_default(
 DISTRIBUTIONS = {"default": draw_default, "wide": draw_wide}
 
 
+SUCCESS_POSITION_M = 0.01
+SUCCESS_YAW_DEG = 2.0
+SUCCESS_TILT_DEG = 5.0
+ARM_CONTACTS = ("arm_arm", "arm_table", "arm_box")
+"""A parked episode: the box within 1 cm and 2 deg of its goal, never
+tilted by 5 deg or more, and no arm link (or tool, on the table or the
+other arm) touched anything it must not (issue 14's acceptance)."""
+
+
+def parked(*, position, yaw, max_tilt, contacts) -> bool:
+    """Whether an episode counts as parked (``SUCCESS_*``)."""
+    return bool(
+        position < SUCCESS_POSITION_M
+        and abs(yaw) < SUCCESS_YAW_DEG
+        and max_tilt < SUCCESS_TILT_DEG
+        and not any(contacts[k]["samples"] for k in ARM_CONTACTS)
+    )
+
+
 def failure_reason(report: dict) -> str | None:
     """Why an episode failed (None if it succeeded), from its report.
 
@@ -129,7 +148,7 @@ def failure_reason(report: dict) -> str | None:
         return "collision: an arm touched the other arm or the table"
     if contacts["arm_box"]["samples"]:
         return "collision: an arm link hit the box"
-    if report["max_box_tilt_deg"] > 5.0:
+    if report["max_box_tilt_deg"] >= SUCCESS_TILT_DEG:
         return "the box tipped"
     outcome = report.get("outcome")
     if outcome in _SUPERVISOR_FAILURES:

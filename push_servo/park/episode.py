@@ -14,7 +14,7 @@ import time
 import numpy as np
 from pydrake.geometry import Meshcat
 
-from push_servo.park.campaign import failure_reason
+from push_servo.park.campaign import failure_reason, parked
 from push_servo.park.contact_monitor import contact_summary
 from push_servo.park.diagram import (
     LOG_PERIOD,
@@ -30,9 +30,6 @@ from push_servo.simulate import (
     make_simulator,
     set_default_view,
 )
-
-SUCCESS_POSITION_M = 0.01
-SUCCESS_YAW_DEG = 2.0
 
 
 @dc.dataclass
@@ -155,8 +152,11 @@ def park_report(
             None if first is None else _phase_at(phase_log, first)
         )
     report = {
-        "success": bool(
-            position < SUCCESS_POSITION_M and abs(yaw) < SUCCESS_YAW_DEG
+        "success": parked(
+            position=position,
+            yaw=yaw,
+            max_tilt=max_tilt,
+            contacts=contacts,
         ),
         "final_position_error_m": position,
         "final_yaw_error_deg": yaw,

@@ -4,7 +4,7 @@ import copy
 
 import pytest
 
-from push_servo.park.campaign import failure_reason
+from push_servo.park.campaign import failure_reason, parked
 from push_servo.park.phases import OUTCOME_TEXT, Outcome
 
 _NONE = {"max_force_N": 0.0, "samples": 0}
@@ -70,3 +70,26 @@ def test_each_failure_gets_its_class(changes, reason):
         assert dut is None
     else:
         assert dut.startswith(reason)
+
+
+@pytest.mark.parametrize(
+    "changes, expected",
+    [
+        (dict(), True),
+        (dict(position=0.0101), False),
+        (dict(yaw=-2.01), False),
+        (dict(max_tilt=5.0), False),
+        (dict(arm_arm=True), False),
+        (dict(arm_table=True), False),
+        (dict(arm_box=True), False),
+        (dict(tool_box=True), True),  # the fingertips push the box
+    ],
+)
+def test_parked_asks_for_the_pose_no_tilt_and_no_arm_contact(changes, expected):
+    """Issue 14's 'parked': 1 cm, 2 deg, tilt under 5 deg and no arm
+    collision (wide seed 1014 counted as parked with 4.9 kN of arm on arm
+    in its push)."""
+    report = _report(**{k: v for k, v in changes.items() if v is True})
+    kwargs = dict(position=0.004, yaw=0.5, max_tilt=0.2)
+    kwargs.update({k: v for k, v in changes.items() if v is not True})
+    assert parked(contacts=report["contacts"], **kwargs) is expected

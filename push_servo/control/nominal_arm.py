@@ -7,7 +7,8 @@ controller instead of calibration.
 each arm (:func:`make_nominal_arm`) its own kinematics, inertial parameters
 off by ``inertia_error`` and a rough guess of the camera-to-base rotation,
 ``rotation_prior_error_deg`` off the truth; with them the servo's rates and
-switches (``torque_period``, ``rotation_window``, ``estimate_rotation``)
+switches (``torque_period``, ``rotation_window``, ``estimate_rotation``,
+``max_blind_time``)
 and the cameras' sampling. Both the park and the track diagrams use it, so
 the random draws (rig, then per arm the inertia and the rotation prior)
 come in one order for both.
@@ -64,6 +65,7 @@ class NominalServo:
     torque_period: float
     rotation_window: int
     estimate_rotation: bool
+    max_blind_time: float
 
 
 def true_R_ClB(*, head: StereoHeadConfig, arm: ArmConfig) -> RotationMatrix:
@@ -135,4 +137,5 @@ def make_nominal_servo(
         torque_period=config.torque_period,
         rotation_window=config.rotation_window,
         estimate_rotation=config.estimate_rotation,
+        max_blind_time=config.max_blind_time,
     )

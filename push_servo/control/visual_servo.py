@@ -42,9 +42,9 @@ class VisualServo:
     ``state`` to the arm's (q, qdot); ``X_sd`` (3, px) and ``Xdot_sd`` (3,
     px/s), the desired visual trajectory; ``enable`` (1; None unless asked
     for), which gates the servo with the stereo ``valid``. Outputs:
-    ``marker_valid`` (the tool point is known: a stereo or a monocular
-    fix), ``left_pixel`` (the marker in the left image, seen or
-    projected), ``p_ClT``, ``X_s``,
+    ``marker_valid`` (the tool point is known: a stereo, a monocular or
+    a blind fix), ``marker_seen`` (an image sees it), ``left_pixel`` (the
+    marker in the left image, seen or projected), ``p_ClT``, ``X_s``,
     ``R_ClW``, ``valid`` (of the stereo visual space) and ``tau``.
     """
 
@@ -58,6 +58,7 @@ class VisualServo:
     Xdot_sd: InputPort
     enable: InputPort | None
     marker_valid: OutputPort
+    marker_seen: OutputPort
     left_pixel: OutputPort
     p_ClT: OutputPort
     X_s: OutputPort
@@ -105,6 +106,7 @@ def AddVisualServo(
             estimate_rotation=nominal.estimate_rotation,
             offset=nominal.camera_offset + 0.001,
             window_length=nominal.rotation_window,
+            max_blind_time=nominal.max_blind_time,
             initial_R_ClW=arm.R_ClB_guess,
             **dc.asdict(estimator),
         )
@@ -153,6 +155,7 @@ def AddVisualServo(
         Xdot_sd=controller.GetInputPort("Xdot_sd"),
         enable=enable,
         marker_valid=stereo.GetOutputPort("valid"),
+        marker_seen=stereo.GetOutputPort("seen"),
         left_pixel=stereo.GetOutputPort("left_pixel_estimate"),
         p_ClT=stereo.GetOutputPort("p_ClT"),
         X_s=stereo.GetOutputPort("X_s"),

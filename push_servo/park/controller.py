@@ -400,6 +400,9 @@ def BuildParkController(
         builder.Connect(
             servo.marker_valid, supervisor.GetInputPort(f"{n}_marker_valid")
         )
+        builder.Connect(
+            servo.marker_seen, supervisor.GetInputPort(f"{n}_marker_seen")
+        )
         builder.Connect(servo.p_ClT, supervisor.GetInputPort(f"{n}_p_ClT"))
         builder.Connect(supervisor.GetOutputPort(f"{n}_enable"), servo.enable)
         builder.Connect(supervisor.GetOutputPort(f"{n}_X_sd"), servo.X_sd)

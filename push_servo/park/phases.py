@@ -204,8 +204,10 @@ class SupervisorState:
     arms go back to where the box was seen from (``park.view``).
 
     Watchdogs: ``outcome`` once the episode has ended; ``lost_time``, the
-    time since the features were last all seen; ``blocked_time``, how
-    long a move's markers have stayed short of their waypoints;
+    time since the features were last all seen; ``unseen_time``, since
+    both markers were last seen in an image (not only predicted);
+    ``blocked_time``, how long a move's markers have stayed short of
+    their waypoints;
     ``touch_t0``, the phase clock at contact (when the turn or the push
     began: their time budgets, ``push_phase.over_budget``).
 
@@ -252,6 +254,7 @@ class SupervisorState:
     turn_target: float = _scalar()
     turn_slope: float = _scalar()
     lost_time: float = _scalar()
+    unseen_time: float = _scalar()
     blocked_time: float = _scalar()
     touch_t0: float = _scalar()
     seen_corners: np.ndarray = _vector((4, 2))
@@ -421,7 +424,9 @@ class Frame:
     ``PusherAllocation``. ``box_size`` is the box's nominal top-face
     size, the metric object coordinates of ``H_IO``. ``transfer`` is the
     target transfer ``H_CT`` (None when no fiducials are seen in the
-    target image).
+    target image). ``markers_seen``: whether an image sees each marker now
+    (a valid marker that none sees is predicted, the blind fix of
+    ``StereoVisualSpace``); None: as ``markers_valid``.
     """
 
     t: float
@@ -437,6 +442,17 @@ class Frame:
     tool_velocity: np.ndarray
     box_size: tuple[float, float]
     transfer: np.ndarray | None = None
+    markers_seen: tuple[bool, ...] | None = None
+
+    @property
+    def all_markers_seen(self) -> bool:
+        """Every marker seen in an image now (not only predicted)."""
+        seen = (
+            self.markers_valid
+            if self.markers_seen is None
+            else (self.markers_seen)
+        )
+        return all(seen)
 
     @property
     def features_ok(self) -> bool:

@@ -136,6 +136,7 @@ def advance(
     first = state.moves == 0
     never_seen = phase == Phase.WAIT and first
     state.lost_time = 0.0 if ok else state.lost_time + dt
+    state.unseen_time = 0.0 if seen.all_markers_seen else state.unseen_time + dt
     if never_seen and not ok and frame.t > config.wait_timeout:
         phase = Phase.FAILED
         state.outcome = Outcome.NOT_SEEN
@@ -146,10 +147,10 @@ def advance(
     ):
         phase = Phase.FAILED  # The arms already hold still.
         state.outcome = Outcome.FEATURES_LOST
-    elif not ok and phase not in TERMINAL:
-        regained = regain_view(seen, state, setup)
-        if regained is not None:
-            return dc.replace(state, phase=regained)
+    elif phase not in TERMINAL and (
+        (regained := regain_view(seen, state, setup)) is not None
+    ):
+        return dc.replace(state, phase=regained)
     elif ok and phase not in TERMINAL:
         moved = follow_camera_move(seen, state, setup)
         if moved is not None:

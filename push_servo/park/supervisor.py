@@ -58,6 +58,7 @@ class PushSupervisor(LeafSystem):
         - box_valid_right
         - <arm>_marker_pixel (one per arm)
         - <arm>_marker_valid
+        - <arm>_marker_seen
         - <arm>_p_ClT
         - polar_state
         - object_velocity
@@ -80,7 +81,9 @@ class PushSupervisor(LeafSystem):
     - ``box_corners_*``, ``box_valid_*``: ``BoxFeatures`` of each camera.
     - ``<arm>_marker_pixel`` (left image: seen, or projected from the
       monocular fix), ``<arm>_marker_valid`` (the marker's point known: a
-      stereo fix, or one image and the arm's motion) and ``<arm>_p_ClT``
+      stereo fix, or one image and the arm's motion, or for a short loss
+      the arm's motion alone), ``<arm>_marker_seen`` (an image sees it
+      now) and ``<arm>_p_ClT``
       (that point, nominal rig): the arm's ``StereoVisualSpace``.
     - ``polar_state``, ``object_velocity``, ``object_frame``:
       ``PolarController``; ``tool_velocity_*``: ``PusherAllocation``.
@@ -122,6 +125,7 @@ class PushSupervisor(LeafSystem):
             for name, size in (
                 ("marker_pixel", 2),
                 ("marker_valid", 1),
+                ("marker_seen", 1),
                 ("p_ClT", 3),
             ):
                 key = f"{arm}_{name}"
@@ -295,6 +299,10 @@ class PushSupervisor(LeafSystem):
             ),
             box_size=self._models.box_size,
             transfer=self._transfer(context),
+            markers_seen=tuple(
+                bool(self._eval(context, f"{a}_marker_seen")[0] > 0.5)
+                for a in arms
+            ),
         )
 
     # -- outputs -----------------------------------------------------------

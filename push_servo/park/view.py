@@ -9,13 +9,17 @@ after a move of the camera, where the held arms stood over the box). So:
 
 - in ``TURN`` or ``PUSH``, once the box has been hidden for
   ``VIEW_WAIT_S``, the fingertips back off the faces (``RETREAT``) and
-  the supervisor plans again;
+  the supervisor plans again; the same when a marker is hidden while the
+  box is seen (the other arm or the box hides it: wide seeds 1008 and
+  1016 held until features-lost), backing off on the arm's own motion
+  (``StereoVisualSpace``'s blind fix, ``controller.max_blind_time``);
 - in ``WAIT`` (a plan after the first), each marker goes straight back to
   ``view_p``, where it stood when the current move was planned: both
   images showed the box from there (``RETREAT``, then ``WAIT`` again as
   soon as both images show the box). Standing there already and still
   hidden, the features-lost watchdog names the outcome.
 
+Under a panel that hides everything the arms still hold (P2 sec. V).
 Nothing here needs more than the images and the markers' own 3-D points;
 a move of the camera re-expresses ``view_p`` (``park.camera_move``).
 """
@@ -42,11 +46,21 @@ or two frames a detection drops on its own, far shorter than
 def hidden_by_arms(frame: Frame, phase: Phase) -> bool:
     """Whether the box is missing from an image the phase needs while
     both markers are seen (in WAIT both images, else the left)."""
-    if not all(frame.markers_valid):
+    if not (frame.all_markers_seen and all(frame.markers_valid)):
         return False
     if phase == Phase.WAIT:
         return not frame.stereo_box_ok
     return not frame.box_valid[0]
+
+
+def marker_hidden(frame: Frame) -> bool:
+    """Whether a marker is only predicted (the blind fix: no image sees
+    it) while the box is seen: the other arm or the box hides it."""
+    return (
+        frame.box_valid[0]
+        and all(frame.markers_valid)
+        and not frame.all_markers_seen
+    )
 
 
 def regain_view(
@@ -55,10 +69,13 @@ def regain_view(
     """The phase that takes the arms out of the box's view (module note),
     or None when there is nothing to do. Updates ``state``."""
     phase = state.phase
-    if not hidden_by_arms(frame, phase):
-        return None
     if phase in TOUCHING:
-        if state.lost_time < VIEW_WAIT_S:
+        box_hidden = hidden_by_arms(frame, phase) and (
+            state.lost_time >= VIEW_WAIT_S
+        )
+        if not box_hidden and not (
+            marker_hidden(frame) and state.unseen_time >= VIEW_WAIT_S
+        ):
             return None
         for p, arm in zip(frame.p_ClT, state.arms, strict=True):
             arm.pd = np.asarray(p, float).copy()
@@ -71,6 +88,8 @@ def regain_view(
         _, phase = start_retreat(box_last_seen(frame, state), state, setup)
         return phase
     if phase != Phase.WAIT or state.moves == 0:
+        return None
+    if not hidden_by_arms(frame, phase):
         return None
     far = max(
         float(np.linalg.norm(np.asarray(p) - arm.view_p))

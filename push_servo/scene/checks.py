@@ -125,6 +125,7 @@ def check_fields(*, scenario, run_key: str = "duration") -> None:
         "controller.rig_error",
         "controller.inertia_error",
         "controller.rotation_prior_error_deg",
+        "controller.max_blind_time",
     )
     for key in ("controller.rig_error", "controller.inertia_error"):
         value = c.value(key)

@@ -164,7 +164,13 @@ class ControllerConfig:
     the truth (a person pointing the head at the table); the online
     estimate (P2 eq. 15) replaces it once the arm has moved, unless
     ``estimate_rotation`` is false. ``rotation_window``: pairs in the
-    estimator's sliding window (at the camera rate).
+    estimator's sliding window (at the camera rate). ``max_blind_time``:
+    how long (s) after its last stereo fix a marker that neither image
+    sees is still predicted from the arm's own motion (P2's J_s qdot
+    prediction; ``StereoVisualSpace``), so that a short loss does not stop
+    the arm; 0 holds the arm at once. 2 s covers the supervisor's wait for
+    the marker (``park.view.VIEW_WAIT_S``, 0.5 s) and the retreat from the
+    faces after it (0.75 s at ``approach_speed``).
     """
 
     rig_error: float = 0.05
@@ -172,6 +178,7 @@ class ControllerConfig:
     rotation_prior_error_deg: float = 10.0
     estimate_rotation: bool = True
     rotation_window: int = 40
+    max_blind_time: float = 2.0
     torque_period: float = 0.002
 
 

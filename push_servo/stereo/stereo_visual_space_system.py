@@ -60,6 +60,7 @@ class StereoVisualSpace(LeafSystem):
         - R_ClW
         - J_img
         - valid
+        - seen
         - left_pixel_estimate
 
     Implements P2 sec. II with the controller's *nominal* stereo rig:
@@ -75,6 +76,8 @@ class StereoVisualSpace(LeafSystem):
       in front of both real cameras and in front of both virtual
       cameras; else 0.0. When it is 0.0, ``X_s``, ``p_ClT`` and ``J_img``
       are zeros and must not be used.
+    - ``seen`` (1): 1.0 when either image sees the marker now (``valid``
+      without ``seen``: the blind fix below).
     - ``left_pixel_estimate`` (2, px): ``left_pixel`` when the left image
       sees the marker, else the point's projection into the nominal left
       camera.
@@ -87,7 +90,10 @@ class StereoVisualSpace(LeafSystem):
     motion, ``p_WT``, and the current R_ClW: P2's J_s qdot prediction
     carries the depth, the image the rest), made at each camera sample and
     held until the next: a marker hidden in one image by the other arm or
-    the box does not stop the arm. Only stereo fixes enter the rotation
+    the box does not stop the arm. While neither image sees it, for at
+    most ``max_blind_time`` since the last stereo fix, the point is the
+    prediction alone (the blind fix: P2's J_s qdot prediction, a
+    short loss predicted through). Only stereo fixes enter the rotation
     estimate.
 
     Timing (design choice): ``X_s``, ``p_ClT``, ``J_img`` and ``valid`` are
@@ -125,6 +131,10 @@ class StereoVisualSpace(LeafSystem):
         max_monocular_time: how long after the last stereo fix [s] one
             image alone still gives the point (its depth is dead reckoned
             from the arm's motion, so it drifts with R_ClW's error).
+        max_blind_time: how long after the last stereo fix [s] the
+            prediction alone gives the point while neither image sees the
+            marker (0: not at all; it drifts with R_ClW's error in all
+            three directions).
     """
 
     def __init__(
@@ -143,6 +153,7 @@ class StereoVisualSpace(LeafSystem):
         keep_on_reset=_DEFAULT_ESTIMATOR.keep_on_reset,
         estimate_rotation=True,
         max_monocular_time=5.0,
+        max_blind_time=0.0,
     ):
         super().__init__()
         if window_length < 3:
@@ -156,6 +167,7 @@ class StereoVisualSpace(LeafSystem):
         self._max_residual = float(max_residual)
         self._keep_on_reset = int(keep_on_reset)
         self._max_monocular_time = float(max_monocular_time)
+        self._max_blind_time = float(max_blind_time)
         self._estimate_rotation = bool(estimate_rotation)
 
         self._left = self.DeclareVectorInputPort("left_pixel", 2)
@@ -225,6 +237,15 @@ class StereoVisualSpace(LeafSystem):
         )
         self.DeclareVectorOutputPort(
             "valid", 1, self._calc_valid, prerequisites_of_calc=pixels
+        )
+        self.DeclareVectorOutputPort(
+            "seen",
+            1,
+            self._calc_seen,
+            prerequisites_of_calc={
+                self.input_port_ticket(self._left_valid.get_index()),
+                self.input_port_ticket(self._right_valid.get_index()),
+            },
         )
         self.DeclareVectorOutputPort(
             "left_pixel_estimate",
@@ -312,6 +333,9 @@ class StereoVisualSpace(LeafSystem):
         valid, _ = self._measure(context)
         output.SetFromVector([1.0 if valid else 0.0])
 
+    def _calc_seen(self, context, output):
+        output.SetFromVector([1.0 if any(self._seen(context)) else 0.0])
+
     def _calc_left_pixel_estimate(self, context, output):
         uv_l = np.array(self._left.Eval(context), dtype=float)
         left_seen, _ = self._seen(context)
@@ -352,6 +376,20 @@ class StereoVisualSpace(LeafSystem):
             )
             mono = np.concatenate([p_ClT, [1.0]])
             fix[:6] = np.concatenate([p_WT, p_ClT])  # the next one's
+        elif (
+            not (left_seen or right_seen)
+            and self._max_blind_time > 0.0
+            and finite
+            and fix[7] > 0.5
+            and t - fix[6] <= self._max_blind_time
+        ):
+            p_ClT = predicted_point(
+                p_ClT0=fix[3:6],
+                p_WT0=fix[:3],
+                p_WT=p_WT,
+                R_ClW=self._R_ClW(context),
+            )
+            mono = np.concatenate([p_ClT, [1.0]])
         discrete_state.get_mutable_vector(self._fix_index).SetFromVector(fix)
         discrete_state.get_mutable_vector(self._mono_index).SetFromVector(mono)
 

@@ -137,3 +137,33 @@ def test_a_camera_move_carries_where_the_box_was_seen_into_the_new_view():
         assert error < 2.0 * np.sin(np.radians(3.0)) * offset + 0.006
         # Uncarried, the old point would be off by the head's move.
         assert np.linalg.norm(before.view_p - p) > 2.0 * error
+
+
+def test_a_marker_hidden_in_a_push_backs_off_on_the_arms_motion():
+    """A marker no image sees (predicted: valid, not seen) while the box
+    is seen, in PUSH: after VIEW_WAIT_S the fingertips back off and the
+    supervisor plans again (wide seeds 1008 and 1016 held until
+    features-lost)."""
+    bench = Bench()
+    state = into_push(bench)
+    hide = dict(markers_seen=(True, False))
+    states = _hidden_for(bench, state, seconds=VIEW_WAIT_S + 0.2, **hide)
+    phases = [s.phase for s in states]
+    waited = phases.index(Phase.RETREAT) * bench.setup.period
+    assert VIEW_WAIT_S - 0.05 < waited < VIEW_WAIT_S + 0.1
+    assert states[-1].replan
+
+
+def test_under_a_panel_that_hides_everything_the_arms_hold():
+    """Nothing seen (the markers predicted, the box not seen): no retreat,
+    the arms hold (P2 sec. V) until the features-lost watchdog."""
+    bench = Bench()
+    state = into_push(bench)
+    hide = dict(HIDDEN, markers_seen=(False, False))
+    config = bench.setup.config
+    states = _hidden_for(
+        bench, state, seconds=config.features_lost_timeout + 0.2, **hide
+    )
+    assert Phase.RETREAT not in [s.phase for s in states]
+    assert not any(s.enabled for s in states[:-1])
+    assert states[-1].outcome == Outcome.FEATURES_LOST

@@ -137,3 +137,25 @@ def test_no_fix_without_a_stereo_one_or_after_max_time(
     _frame(dut, context, p_W=P_W0, seen=(True, True), t=1.12, **kw)
     _frame(dut, context, p_W=P_W0, seen=(False, False), t=1.16, **kw)
     assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
+
+
+def test_neither_image_predicts_the_point_for_max_blind_time(
+    true_rig, cameras, camera_pose
+):
+    """The blind fix: with neither image, the point is the last stereo fix
+    moved by the arm's own motion (true rotation: the true point), for
+    max_blind_time since that fix; ``seen`` tells it apart."""
+    kw = dict(rig=true_rig, camera_pose=camera_pose)
+    dut, context = _dut(true_rig, cameras, camera_pose[0], max_blind_time=1)
+    _frame(dut, context, p_W=P_W0, seen=(True, True), t=0.0, **kw)
+    assert dut.GetOutputPort("seen").Eval(context)[0] == 1.0
+    _frame(dut, context, p_W=P_W0 + MOVE_W, seen=(False, False), t=0.96, **kw)
+    assert dut.GetOutputPort("valid").Eval(context)[0] == 1.0
+    assert dut.GetOutputPort("seen").Eval(context)[0] == 0.0
+    np.testing.assert_allclose(
+        dut.GetOutputPort("p_ClT").Eval(context),
+        world_to_camera(P_W0 + MOVE_W, *camera_pose),
+        atol=1e-9,
+    )
+    _frame(dut, context, p_W=P_W0 + MOVE_W, seen=(False, False), t=1.04, **kw)
+    assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0

@@ -22,7 +22,15 @@ INPUTS = [
     "right_pixel_valid",
     "p_WT",
 ]
-OUTPUTS = ["X_s", "p_ClT", "R_ClW", "J_img", "valid", "left_pixel_estimate"]
+OUTPUTS = [
+    "X_s",
+    "p_ClT",
+    "R_ClW",
+    "J_img",
+    "valid",
+    "seen",
+    "left_pixel_estimate",
+]
 
 
 @pytest.fixture
@@ -73,7 +81,7 @@ def test_ports(true_rig, cameras):
     assert [dut.get_input_port(i).get_name() for i in range(n_in)] == INPUTS
     assert [dut.get_output_port(i).get_name() for i in range(n_out)] == OUTPUTS
     sizes = [dut.get_output_port(i).size() for i in range(n_out)]
-    assert sizes == [3, 3, 9, 9, 1, 2]
+    assert sizes == [3, 3, 9, 9, 1, 1, 2]
     # p_WT only feeds the state (the rotation, the monocular fix): no
     # algebraic loop through it.
     p_WT = dut.GetInputPort("p_WT").get_index()

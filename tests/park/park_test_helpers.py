@@ -207,3 +207,19 @@ def moved_bench(*, turn_deg=6.0, shift=(0.0, 0.03, 0.0)) -> Bench:
         head, position=position.tolist(), look_at=(position + look).tolist()
     )
     return Bench(scenario=scenario)
+
+
+def camera_move_in_above(bench, *, at):
+    """The default episode's ABOVE at ``at`` s, then a frame from the head
+    of ``moved_bench`` (fiducials carry the goal): (the state before, the
+    moved bench, that frame, the state after it)."""
+    state, _ = step_until(
+        bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
+    )
+    state, _ = step_until(bench, state, lambda s: s.t_last > at, t_max=5.0)
+    moved = moved_bench()
+    t = state.t_last + bench.setup.period
+    markers = bench.tracked_markers_W(state=state, t=t)
+    frame = moved.frame(t=t, pose=START, markers_W=markers)
+    after = advance(dc.replace(frame, transfer=np.eye(3)), state, moved.setup)
+    return state, moved, frame, after

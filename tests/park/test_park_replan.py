@@ -9,6 +9,7 @@ from park_test_helpers import (
     HIDDEN,
     START,
     Bench,
+    camera_move_in_above,
     into_push,
     moved_bench,
     step_frame,
@@ -298,16 +299,7 @@ def test_the_box_hidden_in_one_image_while_turning_is_no_camera_move():
 
 
 def test_a_camera_move_over_the_box_holds_and_plans_again():
-    bench = Bench()
-    state, _ = step_until(
-        bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
-    )
-    state, _ = step_until(bench, state, lambda s: s.t_last > 0.6, t_max=5.0)
-    moved = moved_bench()
-    t = state.t_last + bench.setup.period
-    markers = bench.tracked_markers_W(state=state, t=t)
-    frame = moved.frame(t=t, pose=START, markers_W=markers)
-    after = advance(dc.replace(frame, transfer=np.eye(3)), state, moved.setup)
+    _, _, frame, after = camera_move_in_above(Bench(), at=0.6)
     # No retreat down to push height: hold where seen, then a new plan.
     assert after.phase == Phase.WAIT and after.camera_moves == 1
     for p, arm in zip(frame.p_ClT, after.arms, strict=True):

@@ -4,19 +4,18 @@ synthetic frames."""
 import dataclasses as dc
 
 import numpy as np
+import pytest
 from park_test_helpers import (
     HIDDEN,
     HOME_MARKERS_W,
-    START,
     Bench,
+    camera_move_in_above,
     into_push,
-    moved_bench,
     step_frame,
     step_until,
 )
 
-from push_servo.park.phases import Outcome, Phase, initial_state
-from push_servo.park.steps import advance
+from push_servo.park.phases import Outcome, Phase
 from push_servo.park.view import VIEW_WAIT_S
 
 
@@ -53,21 +52,6 @@ def test_a_push_hidden_by_the_arms_backs_off_and_plans_again():
         bench, backing, lambda s: s.phase == Phase.WAIT, t_max=40.0, **hide
     )
     assert visited[-1] == Phase.WAIT
-
-
-def test_a_push_with_a_marker_lost_holds_until_the_watchdog():
-    """Not hidden by the arms (a marker lost too): the arms hold, and the
-    features-lost watchdog ends the episode, as before."""
-    bench = Bench()
-    state = into_push(bench)
-    hide = dict(HIDDEN, markers_valid=(True, False))
-    config = bench.setup.config
-    states = _hidden_for(
-        bench, state, seconds=config.features_lost_timeout + 0.2, **hide
-    )
-    assert Phase.RETREAT not in [s.phase for s in states]
-    assert states[-1].phase == Phase.FAILED
-    assert states[-1].outcome == Outcome.FEATURES_LOST
 
 
 def _wait_after_a_move(bench):
@@ -118,16 +102,7 @@ def test_a_camera_move_carries_where_the_box_was_seen_into_the_new_view():
     head's turn does to their offset from the markers (2 sin 3 deg of
     it) and what the markers moved in the frame before (6 mm at most at
     the approach speed)."""
-    bench = Bench()
-    state, _ = step_until(
-        bench, initial_state(), lambda s: s.phase == Phase.ABOVE, t_max=5.0
-    )
-    state, _ = step_until(bench, state, lambda s: s.t_last > 1.5, t_max=5.0)
-    moved = moved_bench()
-    t = state.t_last + bench.setup.period
-    markers = bench.tracked_markers_W(state=state, t=t)
-    frame = moved.frame(t=t, pose=START, markers_W=markers)
-    after = advance(dc.replace(frame, transfer=np.eye(3)), state, moved.setup)
+    state, moved, _, after = camera_move_in_above(Bench(), at=1.5)
     assert after.camera_moves == 1
     home_new = moved.to_Cl(HOME_MARKERS_W)
     for arm, before, p in zip(after.arms, state.arms, home_new, strict=True):
@@ -154,16 +129,24 @@ def test_a_marker_hidden_in_a_push_backs_off_on_the_arms_motion():
     assert states[-1].replan
 
 
-def test_under_a_panel_that_hides_everything_the_arms_hold():
-    """Nothing seen (the markers predicted, the box not seen): no retreat,
-    the arms hold (P2 sec. V) until the features-lost watchdog."""
+@pytest.mark.parametrize(
+    "hide",
+    [
+        dict(HIDDEN, markers_valid=(True, False)),  # a marker lost too
+        dict(HIDDEN, markers_seen=(False, False)),  # a panel, predicted
+    ],
+)
+def test_not_hidden_by_the_arms_they_hold_until_the_watchdog(hide):
+    """Not hidden by the arms (a marker lost too, or nothing seen, the
+    markers only predicted: a panel over everything): no retreat, the arms
+    hold (P2 sec. V) until the features-lost watchdog ends the episode."""
     bench = Bench()
     state = into_push(bench)
-    hide = dict(HIDDEN, markers_seen=(False, False))
     config = bench.setup.config
     states = _hidden_for(
         bench, state, seconds=config.features_lost_timeout + 0.2, **hide
     )
     assert Phase.RETREAT not in [s.phase for s in states]
     assert not any(s.enabled for s in states[:-1])
+    assert states[-1].phase == Phase.FAILED
     assert states[-1].outcome == Outcome.FEATURES_LOST

@@ -445,14 +445,16 @@ class Frame:
     markers_seen: tuple[bool, ...] | None = None
 
     @property
+    def seen_markers(self) -> tuple[bool, ...]:
+        """Whether an image sees each marker now (not only predicted)."""
+        if self.markers_seen is None:
+            return self.markers_valid
+        return self.markers_seen
+
+    @property
     def all_markers_seen(self) -> bool:
         """Every marker seen in an image now (not only predicted)."""
-        seen = (
-            self.markers_valid
-            if self.markers_seen is None
-            else (self.markers_seen)
-        )
-        return all(seen)
+        return all(self.seen_markers)
 
     @property
     def features_ok(self) -> bool:

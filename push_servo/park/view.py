@@ -7,12 +7,12 @@ holding still keeps it hidden until ``features_lost_timeout`` ends the
 episode (wide seeds 1001 and 1008 in a turn; 1005 and 1007 in the plan
 after a move of the camera, where the held arms stood over the box). So:
 
-- in ``TURN`` or ``PUSH``, once the box has been hidden for
-  ``VIEW_WAIT_S``, the fingertips back off the faces (``RETREAT``) and
-  the supervisor plans again; the same when a marker is hidden while the
-  box is seen (the other arm or the box hides it: wide seeds 1008 and
-  1016 held until features-lost), backing off on the arm's own motion
-  (``StereoVisualSpace``'s blind fix, ``controller.max_blind_time``);
+- in ``TURN`` or ``PUSH``, once the box or a marker has been hidden for
+  ``VIEW_WAIT_S`` while the rest is seen (the arms or the box hide it:
+  wide seeds 1005, 1008 and 1016 held until features-lost), the
+  fingertips back off the faces (``RETREAT``), a hidden marker on the
+  arm's own motion (``StereoVisualSpace``'s blind fix,
+  ``controller.max_blind_time``), and the supervisor plans again;
 - in ``WAIT`` (a plan after the first), each marker goes straight back to
   ``view_p``, where it stood when the current move was planned: both
   images showed the box from there (``RETREAT``, then ``WAIT`` again as
@@ -53,13 +53,16 @@ def hidden_by_arms(frame: Frame, phase: Phase) -> bool:
     return not frame.box_valid[0]
 
 
-def marker_hidden(frame: Frame) -> bool:
-    """Whether a marker is only predicted (the blind fix: no image sees
-    it) while the box is seen: the other arm or the box hides it."""
+def hidden_in_touch(frame: Frame) -> bool:
+    """Whether, in TURN or PUSH, the box (left) or a marker is hidden while
+    something of them is still seen and both markers' points are known
+    (a hidden one predicted, the blind fix): the arms or the box hide it,
+    not a panel over everything."""
+    seen = frame.seen_markers
     return (
-        frame.box_valid[0]
-        and all(frame.markers_valid)
-        and not frame.all_markers_seen
+        all(frame.markers_valid)
+        and (frame.box_valid[0] or any(seen))
+        and not (frame.box_valid[0] and all(seen))
     )
 
 
@@ -70,12 +73,8 @@ def regain_view(
     or None when there is nothing to do. Updates ``state``."""
     phase = state.phase
     if phase in TOUCHING:
-        box_hidden = hidden_by_arms(frame, phase) and (
-            state.lost_time >= VIEW_WAIT_S
-        )
-        if not box_hidden and not (
-            marker_hidden(frame) and state.unseen_time >= VIEW_WAIT_S
-        ):
+        hidden_for = max(state.lost_time, state.unseen_time)
+        if not (hidden_in_touch(frame) and hidden_for >= VIEW_WAIT_S):
             return None
         for p, arm in zip(frame.p_ClT, state.arms, strict=True):
             arm.pd = np.asarray(p, float).copy()

@@ -15,7 +15,7 @@ from park_test_helpers import (
     step_until,
 )
 
-from push_servo.park.phases import Outcome, Phase
+from push_servo.park.phases import Outcome, Phase, initial_state
 from push_servo.park.view import VIEW_WAIT_S
 
 
@@ -150,3 +150,31 @@ def test_not_hidden_by_the_arms_they_hold_until_the_watchdog(hide):
     assert not any(s.enabled for s in states[:-1])
     assert states[-1].phase == Phase.FAILED
     assert states[-1].outcome == Outcome.FEATURES_LOST
+
+
+def test_the_box_and_a_marker_hidden_in_a_turn_back_off_too():
+    """The box and one marker hidden at once in TURN (an arm over both,
+    wide seed 1005 after its re-plan), the other marker seen: back off
+    after VIEW_WAIT_S and plan again."""
+    bench = Bench()
+    state, _ = step_until(
+        bench,
+        initial_state(),
+        lambda s: s.phase == Phase.TURN,
+        t_max=30.0,
+        pose=(0.625, 0.021, 117.1),  # a box that must turn first
+    )
+    assert state.phase == Phase.TURN
+    hide = dict(HIDDEN, markers_seen=(True, False))
+    states = _hidden_for(
+        bench,
+        state,
+        seconds=VIEW_WAIT_S + 0.2,
+        pose=(0.625, 0.021, 117.1),
+        **hide,
+    )
+    phases = [s.phase for s in states]
+    assert Phase.RETREAT in phases
+    waited = phases.index(Phase.RETREAT) * bench.setup.period
+    assert VIEW_WAIT_S - 0.05 < waited < VIEW_WAIT_S + 0.1
+    assert states[-1].replan and not states[-1].turning

@@ -239,8 +239,9 @@ def move_step(
             # LIFT is at the approach speed, as the first one from WAIT:
             # in min_segment_time, 0.3-0.5 m over the box to a new face
             # asked 1-2 m/s of the arms, which left their markers 0.35 m
-            # behind and drove a fingertip onto the table (wide seed 1005
-            # after a move of the camera).
+            # behind and drove a fingertip down to 4 cm above the table
+            # and the arms into each other (wide seed 1005 after a move
+            # of the camera).
             speed=config.approach_speed if phase == Phase.LIFT else None,
         )
     return state, after

@@ -187,8 +187,9 @@ def test_the_move_over_after_a_lift_keeps_to_the_approach_speed():
     """After a turn the arms lift and move over to the push's contact
     points: that segment takes the approach speed's time (1.875 x
     distance / speed: the minimum-jerk peak at approach_speed), not
-    min_segment_time (wide seed 1005: 0.4 m in 0.5 s threw a fingertip
-    onto the table); the short DOWN after it keeps min_segment_time."""
+    min_segment_time (wide seed 1005: 0.4 m in 0.5 s drove a fingertip
+    down to 4 cm above the table); the short DOWN after it keeps
+    min_segment_time."""
     config = dc.replace(ParkConfig(), stall_time=1.0)
     bench = Bench(config=config)
     state, _ = _run(

@@ -240,8 +240,8 @@ class SupervisorState:
     slip: float = _scalar()
     slip_zoom: float = _scalar()
     stall_time: float = _scalar()
-    best_rho: float = _scalar()
-    best_phi: float = _scalar()
+    best_rho: float = _scalar(float, math.inf)
+    best_phi: float = _scalar(float, math.inf)
     stalled: bool = _scalar(bool, False)
     overdue: bool = _scalar(bool, False)
     turning: bool = _scalar(bool, False)
@@ -277,7 +277,8 @@ class SupervisorState:
         return PushPlan.from_vector(self.plan)
 
     def reset_stall(self) -> None:
-        self.stall_time = self.best_rho = self.best_phi = 0.0
+        self.stall_time = 0.0
+        self.best_rho = self.best_phi = math.inf  # nothing measured yet
         self.stalled = self.overdue = False
 
 

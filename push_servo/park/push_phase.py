@@ -123,12 +123,10 @@ def update_stall(state: SupervisorState, *, x, setup: Setup) -> bool:
     if not np.all(np.isfinite(x)):
         return False
     rho, phi = float(x[0]), abs(float(x[2]))
-    if state.best_rho == 0.0 or rho < state.best_rho - config.stall_rho_px:
+    if rho < state.best_rho - config.stall_rho_px:
         state.best_rho = rho
         state.stall_time = 0.0
-    if state.best_phi == 0.0 or phi < state.best_phi - math.radians(
-        config.stall_phi_deg
-    ):
+    if phi < state.best_phi - math.radians(config.stall_phi_deg):
         state.best_phi = phi
         state.stall_time = 0.0
     state.stall_time += setup.period

@@ -20,7 +20,7 @@ from push_servo.park.phases import (
     unpack_state,
 )
 from push_servo.park.planner import Move, plan
-from push_servo.park.push_phase import law_time, push_step
+from push_servo.park.push_phase import law_time, push_step, update_stall
 from push_servo.park.steps import STEPS, advance
 from push_servo.park.top_plane import push_height
 from push_servo.pushing.plan import PushPlan
@@ -563,3 +563,24 @@ def test_down_and_the_push_hold_the_markers_at_the_push_height():
     assert state.phase == Phase.PUSH
     for arm in state.arms:
         assert plane.n @ arm.pd - plane.d == pytest.approx(height, abs=1e-6)
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.05])
+def test_a_push_that_holds_still_stalls_whatever_its_error(phi):
+    """rho and phi that never improve stall after stall_time, also with
+    phi exactly 0 (the monitor's 'nothing measured yet' was 0.0, so an
+    exact 0 reset its clock every frame); a fresh monitor measures from
+    its first frame."""
+    bench = Bench()
+    config, period = bench.setup.config, bench.setup.period
+    state = initial_state()
+    assert not update_stall(state, x=[30.0, 0.0, phi], setup=bench.setup)
+    assert state.best_rho == 30.0 and state.best_phi == phi
+    frames = round(config.stall_time / period)
+    stalled = [
+        update_stall(state, x=[30.0, 0.0, phi], setup=bench.setup)
+        for _ in range(frames)
+    ]
+    assert stalled[-1] and not stalled[-3]
+    state.reset_stall()
+    assert not update_stall(state, x=[30.0, 0.0, phi], setup=bench.setup)

@@ -2,8 +2,8 @@
 
 - ``wait_step`` (WAIT): plans from the current image (``park.planner``),
   fits the top plane and starts the first move: ``LIFT`` (straight up by
-  ``clearance``) when the fingertips stand beside the box at push height
-  (after a push or a turn), else ``ABOVE``.
+  ``clearance``) after a push or a turn, when the fingertips stand beside
+  the box at push height, else ``ABOVE``.
 - ``move_step`` (LIFT, ABOVE, DOWN, CONTACT): once every arm's segment has
   ended (and settled for ``segment_settle_time``), starts the next one:
   to ``clearance`` above and ``standoff`` behind the contact point, down
@@ -122,12 +122,8 @@ def wait_step(
     )
     state.plane_n, state.plane_d = plane.n, plane.d
     state.plane_scale = frame.zoom
-    # After a push or a turn the fingertips stand beside the box: lift
-    # them first (not when the arms stand above it, where a plan after
-    # a move of the camera or out of the box's view begins, park.view).
-    lift = state.moves > 1 and min(
-        float(plane.n @ p - plane.d) for p in frame.p_ClT
-    ) < (setup.models.push_height + 0.5 * config.clearance)
+    # After a push or a turn the fingertips stand beside the box.
+    lift = state.moves > 1
     for p, arm in zip(frame.p_ClT, state.arms, strict=True):
         arm.view_p = np.asarray(p, float).copy()  # The box is seen from here.
     for arm, pusher in zip(state.arms, move.pushers, strict=True):

@@ -291,6 +291,20 @@ def start_retreat(
     return state, Phase.RETREAT
 
 
+def back_off_and_replan(
+    frame: Frame, state: SupervisorState, setup: Setup
+) -> Phase:
+    """Backs the fingertips off the faces from where the markers are seen
+    (``frame``'s box: where the retreat's waypoints are taken from) and
+    has the retreat plan again (``replan``): RETREAT."""
+    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
+        arm.pd = np.asarray(p, float).copy()
+        arm.vd = np.zeros(3)
+    state.replan = True
+    _, phase = start_retreat(frame, state, setup)
+    return phase
+
+
 def worth_another_move(frame: Frame, setup: Setup) -> bool:
     """Whether the error left after a stalled push is one another move can
     take: ``rho`` above ``terminal_rho_px`` (below it P1's law is already

@@ -28,7 +28,7 @@ extrinsics; this is the same recovery carried into parking.
 
 import numpy as np
 
-from push_servo.park.approach import hold_here, start_retreat
+from push_servo.park.approach import back_off_and_replan, hold_here
 from push_servo.park.phases import (
     TERMINAL,
     TOUCHING,
@@ -146,9 +146,4 @@ def follow_camera_move(
         hold_here(frame, state, setup)
         return Phase.WAIT
     # Back off the faces from where the markers are seen, then plan again.
-    for p, arm in zip(frame.p_ClT, state.arms, strict=True):
-        arm.pd = np.asarray(p, float).copy()
-        arm.vd = np.zeros(3)
-    state.replan = True
-    _, phase = start_retreat(frame, state, setup)
-    return phase
+    return back_off_and_replan(frame, state, setup)

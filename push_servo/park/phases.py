@@ -453,11 +453,6 @@ class Frame:
         return self.markers_seen
 
     @property
-    def all_markers_seen(self) -> bool:
-        """Every marker seen in an image now (not only predicted)."""
-        return all(self.seen_markers)
-
-    @property
     def features_ok(self) -> bool:
         """The box in the left image and every marker's point known (in
         both images, or in one for a while: ``StereoVisualSpace``): what a

@@ -136,7 +136,9 @@ def advance(
     first = state.moves == 0
     never_seen = phase == Phase.WAIT and first
     state.lost_time = 0.0 if ok else state.lost_time + dt
-    state.unseen_time = 0.0 if seen.all_markers_seen else state.unseen_time + dt
+    state.unseen_time = (
+        0.0 if all(seen.seen_markers) else state.unseen_time + dt
+    )
     if never_seen and not ok and frame.t > config.wait_timeout:
         phase = Phase.FAILED
         state.outcome = Outcome.NOT_SEEN

@@ -26,7 +26,7 @@ a move of the camera re-expresses ``view_p`` (``park.camera_move``).
 
 import numpy as np
 
-from push_servo.park.approach import box_last_seen, start_retreat
+from push_servo.park.approach import back_off_and_replan, box_last_seen
 from push_servo.park.motion import start_segment
 from push_servo.park.phases import (
     TOUCHING,
@@ -46,7 +46,7 @@ or two frames a detection drops on its own, far shorter than
 def hidden_by_arms(frame: Frame, phase: Phase) -> bool:
     """Whether the box is missing from an image the phase needs while
     both markers are seen (in WAIT both images, else the left)."""
-    if not (frame.all_markers_seen and all(frame.markers_valid)):
+    if not (all(frame.seen_markers) and all(frame.markers_valid)):
         return False
     if phase == Phase.WAIT:
         return not frame.stereo_box_ok
@@ -76,16 +76,11 @@ def regain_view(
         hidden_for = max(state.lost_time, state.unseen_time)
         if not (hidden_in_touch(frame) and hidden_for >= VIEW_WAIT_S):
             return None
-        for p, arm in zip(frame.p_ClT, state.arms, strict=True):
-            arm.pd = np.asarray(p, float).copy()
-            arm.vd = np.zeros(3)
         state.turning = state.turned = False
         state.reset_stall()
         state.settle = 0.0
-        state.replan = True
         # The box has not moved since it was last seen: the arms held.
-        _, phase = start_retreat(box_last_seen(frame, state), state, setup)
-        return phase
+        return back_off_and_replan(box_last_seen(frame, state), state, setup)
     if phase != Phase.WAIT or state.moves == 0:
         return None
     if not hidden_by_arms(frame, phase):

@@ -357,39 +357,27 @@ class StereoVisualSpace(LeafSystem):
         finite = bool(np.all(np.isfinite(p_WT)))
         if stereo[0] and finite:
             fix = np.concatenate([p_WT, stereo[1], [t, 1.0]])
-        elif (
-            left_seen != right_seen
-            and finite
-            and fix[7] > 0.5
-            and t - fix[6] <= self._max_monocular_time
-        ):
-            side = "left" if left_seen else "right"
-            uv = (self._left if left_seen else self._right).Eval(context)
-            p_pred = predicted_point(
-                p_ClT0=fix[3:6],
-                p_WT0=fix[:3],
-                p_WT=p_WT,
-                R_ClW=self._R_ClW(context),
-            )
-            p_ClT = nearest_on_ray(
-                rig=self._rig, side=side, uv=uv, p_ClQ=p_pred
-            )
-            mono = np.concatenate([p_ClT, [1.0]])
-            fix[:6] = np.concatenate([p_WT, p_ClT])  # the next one's
-        elif (
-            not (left_seen or right_seen)
-            and self._max_blind_time > 0.0
-            and finite
-            and fix[7] > 0.5
-            and t - fix[6] <= self._max_blind_time
-        ):
-            p_ClT = predicted_point(
-                p_ClT0=fix[3:6],
-                p_WT0=fix[:3],
-                p_WT=p_WT,
-                R_ClW=self._R_ClW(context),
-            )
-            mono = np.concatenate([p_ClT, [1.0]])
+        elif finite and fix[7] > 0.5 and not (left_seen and right_seen):
+            # One image: the monocular fix; neither: the blind fix.
+            one = left_seen != right_seen
+            limit = self._max_monocular_time if one else self._max_blind_time
+            if (one or limit > 0.0) and t - fix[6] <= limit:
+                p_ClT = predicted_point(
+                    p_ClT0=fix[3:6],
+                    p_WT0=fix[:3],
+                    p_WT=p_WT,
+                    R_ClW=self._R_ClW(context),
+                )
+                if one:
+                    side = "left" if left_seen else "right"
+                    uv = (self._left if left_seen else self._right).Eval(
+                        context
+                    )
+                    p_ClT = nearest_on_ray(
+                        rig=self._rig, side=side, uv=uv, p_ClQ=p_ClT
+                    )
+                    fix[:6] = np.concatenate([p_WT, p_ClT])  # the next one's
+                mono = np.concatenate([p_ClT, [1.0]])
         discrete_state.get_mutable_vector(self._fix_index).SetFromVector(fix)
         discrete_state.get_mutable_vector(self._mono_index).SetFromVector(mono)
 

@@ -1,7 +1,8 @@
 """The steps of the moves around a push: plan (WAIT), approach, retreat.
 
-- ``wait_step`` (WAIT): plans from the current image (``park.planner``),
-  fits the top plane and starts the first move: ``LIFT`` (straight up by
+- ``wait_step`` (WAIT): fits the top plane, plans from the current image
+  (``park.planner``, with the arms' reach test of ``park.reach`` when the
+  frame has the arms' bases) and starts the first move: ``LIFT`` (straight up by
   ``clearance``) after a push or a turn, when the fingertips stand beside
   the box at push height, else ``ABOVE``.
 - ``move_step`` (LIFT, ABOVE, DOWN, CONTACT): once every arm's segment has
@@ -36,6 +37,7 @@ from push_servo.park.phases import (
     target_in_view,
 )
 from push_servo.park.planner import Refused, plan
+from push_servo.park.reach import reach_test
 from push_servo.park.top_plane import Plane, fit_top_plane
 from push_servo.pushing.plan import refused_plan
 from push_servo.pushing.polar_state import (
@@ -94,6 +96,11 @@ def wait_step(
     ):
         state.outcome = Outcome.PARKED  # Parked by the last move.
         return state, Phase.DONE
+    plane, _ = fit_top_plane(
+        rig=models.rig,
+        corners_left=frame.corners_left,
+        corners_right=frame.corners_right,
+    )
     move = plan(
         corners=frame.corners_left,
         H_IO=frame.H_IO,
@@ -103,6 +110,14 @@ def wait_step(
         gains=setup.gains,
         config=config,
         may_turn=not state.turned,
+        within_reach=None
+        if frame.bases is None
+        else reach_test(
+            bases=frame.bases,
+            rig=models.rig,
+            plane=plane,
+            height=models.push_height,
+        ),
     )
     if isinstance(move, Refused):
         state.plan = refused_plan()
@@ -115,11 +130,6 @@ def wait_step(
         state.pushes += 1
         state.turned = False
     state.plan = move.push.to_vector()
-    plane, _ = fit_top_plane(
-        rig=models.rig,
-        corners_left=frame.corners_left,
-        corners_right=frame.corners_right,
-    )
     state.plane_n, state.plane_d = plane.n, plane.d
     state.plane_scale = frame.zoom
     # After a push or a turn the fingertips stand beside the box.

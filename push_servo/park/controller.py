@@ -404,6 +404,11 @@ def BuildParkController(
             servo.marker_seen, supervisor.GetInputPort(f"{n}_marker_seen")
         )
         builder.Connect(servo.p_ClT, supervisor.GetInputPort(f"{n}_p_ClT"))
+        builder.Connect(servo.R_ClW, supervisor.GetInputPort(f"{n}_R_ClB"))
+        builder.Connect(
+            servo.kinematics.get_output_port(),
+            supervisor.GetInputPort(f"{n}_p_BT"),
+        )
         builder.Connect(supervisor.GetOutputPort(f"{n}_enable"), servo.enable)
         builder.Connect(supervisor.GetOutputPort(f"{n}_X_sd"), servo.X_sd)
         builder.Connect(supervisor.GetOutputPort(f"{n}_Xdot_sd"), servo.Xdot_sd)

@@ -427,7 +427,9 @@ class Frame:
     target transfer ``H_CT`` (None when no fiducials are seen in the
     target image). ``markers_seen``: whether an image sees each marker now
     (a valid marker that none sees is predicted, the blind fix of
-    ``StereoVisualSpace``); None: as ``markers_valid``.
+    ``StereoVisualSpace``); None: as ``markers_valid``. ``bases``: each
+    arm's base as its servo estimates it (``park.reach.ArmBase``), None
+    when the supervisor is not given them (then no reach test).
     """
 
     t: float
@@ -444,6 +446,7 @@ class Frame:
     box_size: tuple[float, float]
     transfer: np.ndarray | None = None
     markers_seen: tuple[bool, ...] | None = None
+    bases: tuple | None = None
 
     @property
     def seen_markers(self) -> tuple[bool, ...]:

@@ -22,17 +22,25 @@ corners, the arms' markers) and the nominal box size:
    the push from here ends nearer. After the turn the planner runs again
    on the new image.
 5. Each pushing point goes to the arm whose marker is nearer (image).
+6. With a reach test (``park.reach``), every contact asked of an arm is
+   within its reach: a push's pushing points where the push starts (at
+   the goal the face the arms push is within their reach in a fair
+   setup, ``fair_setup.REACH``), a turn's contacts at its start, half-way
+   and its end (the contacts ride round the box's centre). A direction or
+   a turn that asks more is not taken.
 
 It returns a ``Move`` or ``Refused(reason)``.
 """
 
 import dataclasses as dc
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 from push_servo.pushing.box_rotation import (
     couple_contacts,
+    rotated_point,
     state_after_turn,
     turn_to_zero,
     turned_corners,
@@ -50,6 +58,10 @@ from push_servo.pushing.push_prediction import (
 )
 from push_servo.pushing.pushing_points import object_to_image
 from push_servo.scene.scenario import ParkConfig
+
+WithinReach = Callable[[int, np.ndarray], bool]
+"""``within_reach(arm, uv)``: whether arm ``arm`` reaches all the left-image
+pixels ``uv`` (N, 2) at push height (``park.reach.reach_test``)."""
 
 _TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
 """Which polar-state angle ``turn_to`` brings to zero (alpha or phi)."""
@@ -103,6 +115,7 @@ def arms_side_predicate(
     p_arms: np.ndarray,
     cone_deg: float,
     max_cross: float | None = None,
+    within_reach: WithinReach | None = None,
 ):
     """A ``reachable(y_obj, p_left, p_right)`` predicate: the pushed face
     (outward normal -y) looks towards the arms' markers in the image.
@@ -113,6 +126,9 @@ def arms_side_predicate(
     0), the outer point of each side lies at most ``max_cross`` beyond the
     midpoint. Two points both far on one arm's side send the other arm
     across it (the arms collide).
+
+    With ``within_reach``, each arm must also reach the pushing point it
+    takes (``assign_pushers``).
     """
     G = object_to_image(H_IO=H_IO, p=np.zeros(2))
     towards = np.mean(p_arms, axis=0) - G
@@ -131,7 +147,19 @@ def arms_side_predicate(
         s = (uv - mid) @ axis / float(axis @ axis)
         return bool(s.max() >= -max_cross and s.min() <= max_cross)
 
-    return reachable
+    def reachable_by_both(*, y_obj, p_left=None, p_right=None, **_):
+        if not reachable(y_obj=y_obj, p_left=p_left, p_right=p_right):
+            return False
+        if within_reach is None or p_left is None or p_right is None:
+            return True
+        p_obj = np.stack([p_left, p_right])
+        pushers = assign_pushers(H_IO=H_IO, p_obj=p_obj, p_arms=p_arms)
+        return all(
+            within_reach(arm, object_to_image(H_IO=H_IO, p=p_obj[k]))
+            for arm, k in enumerate(pushers)
+        )
+
+    return reachable_by_both
 
 
 def assign_pushers(*, H_IO, p_obj, p_arms) -> tuple[int, int]:
@@ -148,11 +176,19 @@ def assign_pushers(*, H_IO, p_obj, p_arms) -> tuple[int, int]:
 
 
 def couple_turn(
-    *, H_IO, size, p_arms, angle: float, slope: float, config: ParkConfig
+    *,
+    H_IO,
+    size,
+    p_arms,
+    angle: float,
+    slope: float,
+    config: ParkConfig,
+    within_reach: WithinReach | None = None,
 ) -> TurnPlan | None:
     """The turn in place by ``angle`` (rad, signed, object frame) with the
     couple of ``box_rotation.couple_contacts``; None when no pair of faces
-    looks at the two arms."""
+    looks at the two arms, or (with ``within_reach``) when an arm does not
+    reach its contact at the start, half-way or at the end of the turn."""
     sense = 1 if angle > 0.0 else -1
     couple = couple_contacts(
         H_IO=H_IO,
@@ -163,6 +199,15 @@ def couple_turn(
     )
     if couple is None:
         return None
+    if within_reach is not None:
+        for arm, p in enumerate(couple.points):
+            along = [
+                rotated_point(p_obj=p, angle=a) for a in (0, angle / 2, angle)
+            ]
+            if not within_reach(
+                arm, object_to_image(H_IO=H_IO, p=np.array(along))
+            ):
+                return None
     return TurnPlan(
         points=couple.points,
         inward=couple.inward,
@@ -181,11 +226,12 @@ def plan_turn(
     y_obj,
     converges: bool,
     config: ParkConfig,
+    within_reach: WithinReach | None = None,
 ) -> TurnPlan | None:
     """The turn first, if one is wanted (``pushing.box_rotation``). None
     when the push is predicted to park and the turn would be under
     ``turn_above_deg``, when it would be under ``turn_tol_deg``, or when
-    no pair of faces looks at the two arms."""
+    no pair of faces looks at the two arms (or none within reach)."""
     angle, slope = turn_to_zero(
         H_IO=H_IO,
         target_corners=target_corners,
@@ -206,10 +252,13 @@ def plan_turn(
         angle=angle,
         slope=slope,
         config=config,
+        within_reach=within_reach,
     )
 
 
-def _push_move(*, corners, H_IO, target_corners, p_arms, config, rules):
+def _push_move(
+    *, corners, H_IO, target_corners, p_arms, config, rules, within_reach
+):
     """The push of steps 1-2 from ``corners``: (choice, predicted) or
     None when no direction is pushable."""
     choice = choose_push_direction(
@@ -220,6 +269,7 @@ def _push_move(*, corners, H_IO, target_corners, p_arms, config, rules):
             p_arms=p_arms,
             cone_deg=config.arm_side_cone_deg,
             max_cross=config.arm_max_cross or None,
+            within_reach=within_reach,
         ),
         **rules,
     )
@@ -287,7 +337,14 @@ def _candidate_turns(*, H_IO, target, size, rho, config):
 
 
 def search_turn(
-    *, H_IO, target_corners, p_arms, size, config: ParkConfig, rules
+    *,
+    H_IO,
+    target_corners,
+    p_arms,
+    size,
+    config: ParkConfig,
+    rules,
+    within_reach: WithinReach | None = None,
 ) -> tuple[TurnPlan, PushPlan, np.ndarray] | None:
     """The first turn in place of ``_candidate_turns`` (the goal heading
     for a box at its goal, then ``TURN_SEARCH_STEP`` steps, either sense,
@@ -320,6 +377,7 @@ def search_turn(
             angle=angle,
             slope=math.copysign(1.0, sense * (x[2] - x0[2])),
             config=config,
+            within_reach=within_reach,
         )
 
     fallback, fallback_error = None, math.inf
@@ -334,6 +392,7 @@ def search_turn(
             p_arms=p_arms,
             config=config,
             rules=rules,
+            within_reach=within_reach,
         )
         x = state(angle)
         parked = (
@@ -377,6 +436,7 @@ def plan(
     gains: PolarGains,
     config: ParkConfig,
     may_turn: bool,
+    within_reach: WithinReach | None = None,
 ) -> Move | Refused:
     """The next move from the current image (see the module docstring).
 
@@ -390,6 +450,7 @@ def plan(
         config: the park configuration.
         may_turn: whether a turn first may be planned (not right after
             one).
+        within_reach: the arms' reach test (step 6); None: no test.
     """
     rules = dict(
         gains=gains,
@@ -405,6 +466,7 @@ def plan(
         p_arms=p_arms,
         config=config,
         rules=rules,
+        within_reach=within_reach,
     )
     move = None
     if found is not None:
@@ -425,6 +487,7 @@ def plan(
                     y_obj=y_obj,
                     converges=predicted.prediction.converges,
                     config=config,
+                    within_reach=within_reach,
                 )
         move = Move(
             push=PushPlan(y_obj=y_obj, p_obj=p_obj),
@@ -442,6 +505,7 @@ def plan(
             size=size,
             config=config,
             rules=rules,
+            within_reach=within_reach,
         )
         if searched is not None and not _nearer(move, searched[2]):
             turn, push, prediction = searched

@@ -34,6 +34,7 @@ from push_servo.park.phases import (
     target_in_view,
     unpack_state,
 )
+from push_servo.park.reach import arm_base
 from push_servo.park.steps import advance
 from push_servo.pushing.plan import PLAN_SIZE
 from push_servo.scene.scenario import ParkConfig
@@ -60,6 +61,8 @@ class PushSupervisor(LeafSystem):
         - <arm>_marker_valid
         - <arm>_marker_seen
         - <arm>_p_ClT
+        - <arm>_R_ClB (optional)
+        - <arm>_p_BT (optional)
         - polar_state
         - object_velocity
         - object_frame
@@ -85,6 +88,11 @@ class PushSupervisor(LeafSystem):
       the arm's motion alone), ``<arm>_marker_seen`` (an image sees it
       now) and ``<arm>_p_ClT``
       (that point, nominal rig): the arm's ``StereoVisualSpace``.
+    - ``<arm>_R_ClB`` (optional, 9, row-major): the servo's estimate of
+      the arm base's orientation in the left camera frame (P2 eq. 15);
+      ``<arm>_p_BT`` (optional): the marker in the arm's base frame by the
+      nominal arm's forward kinematics. With both, the planner asks no
+      arm to push beyond its reach (``park.reach``).
     - ``polar_state``, ``object_velocity``, ``object_frame``:
       ``PolarController``; ``tool_velocity_*``: ``PusherAllocation``.
     - ``target_transfer`` (optional, ``perception.fiducials``): ``H_CT``,
@@ -127,6 +135,8 @@ class PushSupervisor(LeafSystem):
                 ("marker_valid", 1),
                 ("marker_seen", 1),
                 ("p_ClT", 3),
+                ("R_ClB", 9),
+                ("p_BT", 3),
             ):
                 key = f"{arm}_{name}"
                 self._in[key] = self.DeclareVectorInputPort(key, size)
@@ -303,6 +313,26 @@ class PushSupervisor(LeafSystem):
                 bool(self._eval(context, f"{a}_marker_seen")[0] > 0.5)
                 for a in arms
             ),
+            bases=self._bases(context),
+        )
+
+    def _bases(self, context) -> tuple | None:
+        """Each arm's estimated base (``reach.arm_base``), or None unless
+        every arm's ``R_ClB`` and ``p_BT`` are connected."""
+        ports = [
+            self._in[f"{a}_{name}"]
+            for a in self._arms
+            for name in ("R_ClB", "p_BT")
+        ]
+        if not all(port.HasValue(context) for port in ports):
+            return None
+        return tuple(
+            arm_base(
+                p_ClT=self._eval(context, f"{a}_p_ClT"),
+                R_ClB=self._eval(context, f"{a}_R_ClB"),
+                p_BT=self._eval(context, f"{a}_p_BT"),
+            )
+            for a in self._arms
         )
 
     # -- outputs -----------------------------------------------------------

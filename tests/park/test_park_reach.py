@@ -1,0 +1,210 @@
+"""The arms' reach as the controller estimates it (``park.reach``) and the
+planner's use of it (issue 14: no arm asked beyond its reach)."""
+
+import math
+
+import numpy as np
+import pytest
+from park_test_helpers import Bench
+from pydrake.common.eigen_geometry import AngleAxis, Quaternion
+from pydrake.math import RigidTransform, RotationMatrix
+
+from push_servo.park.phases import polar_gains
+from push_servo.park.planner import Refused, plan
+from push_servo.park.reach import (
+    MAX_REACH,
+    ArmBase,
+    arm_base,
+    horizontal_reach,
+    reach_test,
+)
+from push_servo.park.top_plane import fit_top_plane, point_above
+from push_servo.pushing.box_rotation import rotated_point
+from push_servo.pushing.pushing_points import object_to_image
+from push_servo.scene.builder import MakeArmControlPlant, X_WBase
+from push_servo.scene.scenario import Scenario
+from push_servo.stereo.rig import project_points
+
+RNG_SEED = 7
+
+
+def _random_rotation(rng) -> RotationMatrix:
+    q = rng.normal(size=4)
+    return RotationMatrix(Quaternion(q / np.linalg.norm(q)))
+
+
+def test_the_base_and_the_reach_follow_from_the_marker_and_the_arm():
+    """With the true rotation, ``arm_base`` recovers the base's origin from
+    the marker's point and the nominal arm's forward kinematics, and
+    ``horizontal_reach`` is the distance from the base's z axis."""
+    rng = np.random.default_rng(RNG_SEED)
+    arm = Scenario().arms[0]
+    plant = MakeArmControlPlant(arm_config=arm)
+    context = plant.CreateDefaultContext()
+    marker = plant.GetFrameByName("marker")
+    for _ in range(5):
+        q = np.asarray(arm.q0) + rng.uniform(-0.5, 0.5, size=7)
+        plant.SetPositions(context, q)
+        p_BT = marker.CalcPoseInWorld(context).translation()
+        X_ClB = RigidTransform(_random_rotation(rng), rng.normal(size=3))
+        dut = arm_base(
+            p_ClT=X_ClB @ p_BT,
+            R_ClB=X_ClB.rotation().matrix().ravel(),
+            p_BT=p_BT,
+        )
+        np.testing.assert_allclose(dut.p_ClB, X_ClB.translation(), atol=1e-12)
+        p_B = rng.uniform(-1.0, 1.0, size=(10, 3))
+        reach = horizontal_reach(base=dut, p_Cl=(X_ClB @ p_B.T).T)
+        np.testing.assert_allclose(
+            reach, np.hypot(p_B[:, 0], p_B[:, 1]), atol=1e-12
+        )
+
+
+@pytest.mark.parametrize("error_deg", [5.0, 20.0])
+def test_the_rotation_error_enters_through_the_way_from_the_marker(
+    error_deg,
+):
+    """A wrong rotation estimate moves the reach of a point by at most
+    the way from the marker to the point times the chord of the error,
+    whatever the arm's own length."""
+    rng = np.random.default_rng(RNG_SEED)
+    X_ClB = RigidTransform(_random_rotation(rng), [0.2, -0.1, 2.0])
+    p_BT = np.array([0.6, 0.1, 0.3])
+    p_ClT = X_ClB @ p_BT
+    axis = rng.normal(size=3)
+    R_error = RotationMatrix(
+        AngleAxis(math.radians(error_deg), axis / np.linalg.norm(axis))
+    )
+    R_hat = (R_error @ X_ClB.rotation()).matrix()
+    dut = arm_base(p_ClT=p_ClT, R_ClB=R_hat, p_BT=p_BT)
+    p_B = p_BT + rng.uniform(-0.4, 0.4, size=(200, 3))
+    p_Cl = (X_ClB @ p_B.T).T
+    error = np.abs(
+        horizontal_reach(base=dut, p_Cl=p_Cl) - np.hypot(p_B[:, 0], p_B[:, 1])
+    )
+    bound = (
+        np.linalg.norm(p_Cl - p_ClT, axis=1)
+        * 2
+        * math.sin(math.radians(error_deg) / 2)
+    )
+    assert np.all(error <= bound + 1e-12)
+    assert error.max() > 0.2 * bound.max()  # The bound is not idle.
+
+
+def _bench_bases(bench: Bench) -> list[ArmBase]:
+    """The true bases in the bench's left camera frame."""
+    bases = []
+    for arm in bench.scenario.arms:
+        X_ClB = bench.X_ClW @ X_WBase(xy_yaw=arm.base_xy_yaw)
+        bases.append(
+            ArmBase(p_ClB=X_ClB.translation(), R_ClB=X_ClB.rotation().matrix())
+        )
+    return bases
+
+
+def _within_reach(bench, frame, height=0.0):
+    plane, _ = fit_top_plane(
+        rig=bench.rig,
+        corners_left=frame.corners_left,
+        corners_right=frame.corners_right,
+    )
+    test = reach_test(
+        bases=_bench_bases(bench), rig=bench.rig, plane=plane, height=height
+    )
+    return test, plane
+
+
+@pytest.mark.parametrize("height", [0.0, 0.04])
+def test_the_reach_test_lifts_pixels_as_the_waypoints_are_made(height):
+    """A pixel of the box top is tested where ``point_above`` puts the
+    marker: in reach 1 cm inside ``MAX_REACH`` of the base, not 1 cm
+    beyond it."""
+    bench = Bench()
+    frame = bench.frame(t=0.0, pose=bench.scenario.box.start)
+    within_reach, plane = _within_reach(bench, frame, height)
+    top = bench.scenario.box.size[2]
+    base_W = np.array([*bench.scenario.arms[1].base_xy_yaw[:2], 0.0])
+    for r, expected in ((MAX_REACH - 0.01, True), (MAX_REACH + 0.01, False)):
+        bearing = math.radians(40.0)
+        p_W = base_W + [r * math.cos(bearing), r * math.sin(bearing), top]
+        uv, _ = project_points(rig=bench.rig, p_ClQ=bench.to_Cl(p_W[None]))
+        p = point_above(rig=bench.rig, plane=plane, uv=uv[0], height=height)
+        assert horizontal_reach(base=_bench_bases(bench)[1], p_Cl=p)[
+            0
+        ] == pytest.approx(r, abs=1e-6)
+        assert within_reach(1, uv) is expected
+
+
+def _plan(bench, pose, within_reach):
+    frame = bench.frame(t=0.0, pose=pose)
+    return plan(
+        corners=frame.corners_left,
+        H_IO=frame.H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=frame.markers,
+        size=bench.size[:2],
+        gains=polar_gains(bench.setup.config),
+        config=bench.setup.config,
+        may_turn=True,
+        within_reach=within_reach,
+    )
+
+
+def _farthest_contact(bench, pose, move) -> float:
+    """The farthest any arm is asked to push by ``move`` (m, true
+    bases): a turn's contacts over its sweep, else the pushing points."""
+    frame = bench.frame(t=0.0, pose=pose)
+    _, plane = _within_reach(bench, frame)
+    bases = _bench_bases(bench)
+    if move.turn is not None:
+        angle = move.turn.sense * move.turn.angle
+        asked = [
+            (i, rotated_point(p_obj=p, angle=a))
+            for i, p in enumerate(move.turn.points)
+            for a in np.linspace(0.0, angle, 9)
+        ]
+    else:
+        asked = [(i, move.push.p_obj[k]) for i, k in enumerate(move.pushers)]
+    reach = []
+    for i, p in asked:
+        uv = object_to_image(H_IO=frame.H_IO, p=p)
+        p_Cl = point_above(rig=bench.rig, plane=plane, uv=uv, height=0.0)
+        reach.append(horizontal_reach(base=bases[i], p_Cl=p_Cl)[0])
+    return max(reach)
+
+
+@pytest.mark.parametrize(
+    "pose", [(0.74, 0.05, 10.0), (0.78, -0.05, 45.0), (0.72, 0.1, 0.0)]
+)
+def test_no_turn_is_planned_whose_contact_sweeps_out_of_reach(pose):
+    """A box far out and turned: without the reach test the planner turns
+    it with a couple whose contact the turn carries beyond an arm's
+    reach (as wide seed 1011's right arm, asked 0.95 m out); with it, no
+    such move is planned."""
+    bench = Bench()
+    frame = bench.frame(t=0.0, pose=pose)
+    within_reach, _ = _within_reach(bench, frame)
+    blind = _plan(bench, pose, None)
+    assert not isinstance(blind, Refused)
+    assert _farthest_contact(bench, pose, blind) > MAX_REACH + 0.02
+    dut = _plan(bench, pose, within_reach)
+    if not isinstance(dut, Refused):
+        assert _farthest_contact(bench, pose, dut) <= MAX_REACH + 0.01
+
+
+@pytest.mark.parametrize(
+    "pose", [(0.52, 0.02, 93.0), (0.55, 0.05, 60.0), (0.5, -0.05, 130.0)]
+)
+def test_moves_within_reach_are_planned_as_before(pose):
+    """Near the arms (the shipped starts) the reach test changes nothing:
+    the same move, turn or push, with the same points."""
+    bench = Bench()
+    frame = bench.frame(t=0.0, pose=pose)
+    within_reach, _ = _within_reach(bench, frame)
+    blind = _plan(bench, pose, None)
+    dut = _plan(bench, pose, within_reach)
+    assert (dut.turn is None) == (blind.turn is None)
+    np.testing.assert_array_equal(dut.push.to_vector(), blind.push.to_vector())
+    if blind.turn is not None:
+        np.testing.assert_array_equal(dut.turn.points, blind.turn.points)
+        assert dut.turn.angle == blind.turn.angle

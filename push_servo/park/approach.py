@@ -2,12 +2,14 @@
 
 - ``wait_step`` (WAIT): fits the top plane, plans from the current image
   (``park.planner``, with the arms' reach test of ``park.reach`` when the
-  frame has the arms' bases) and starts the first move: ``LIFT`` (straight up by
-  ``clearance``) after a push or a turn, when the fingertips stand beside
-  the box at push height, else ``ABOVE``.
+  frame has the arms' bases) and starts the first move: ``LIFT``
+  (straight up until the fingertips stand ``clearance`` above the top
+  plane, ``Setup.transit_height``) after a push or a turn, when the
+  fingertips stand beside the box at push height, else ``ABOVE``.
 - ``move_step`` (LIFT, ABOVE, DOWN, CONTACT): once every arm's segment has
   ended (and settled for ``segment_settle_time``), starts the next one:
-  to ``clearance`` above and ``standoff`` behind the contact point, down
+  to the fingertips ``clearance`` above the top plane and ``standoff``
+  behind the contact point, down
   to the top plane, then forward until the fingertip touches the face
   (the marker at the contact point, less the fingertip radius, plus a
   ``preload``); at contact it hands over to ``TURN`` or ``PUSH``.
@@ -153,10 +155,11 @@ def wait_step(
     for i, arm in enumerate(state.arms):
         start = frame.p_ClT[i]
         if lift:
+            rise = setup.transit_height - float(plane.n @ start - plane.d)
             start_segment(
                 arm,
                 start=start,
-                end=start + config.clearance * plane.n,
+                end=start + max(rise, 0.0) * plane.n,
                 clock=state.clock,
                 speed=config.approach_speed,
                 min_time=config.min_segment_time,
@@ -168,7 +171,7 @@ def wait_step(
                 frame=frame,
                 setup=setup,
                 behind=config.fingertip_radius + config.standoff,
-                height=config.clearance,
+                height=setup.transit_height,
                 speed=config.approach_speed,
                 start=start,
             )
@@ -222,7 +225,7 @@ def move_step(
         return state, Phase.TURN if state.turning else Phase.PUSH
     standoff = config.fingertip_radius + config.standoff
     behind, height, after = {
-        Phase.LIFT: (standoff, config.clearance, Phase.ABOVE),
+        Phase.LIFT: (standoff, setup.transit_height, Phase.ABOVE),
         Phase.ABOVE: (standoff, setup.models.push_height, Phase.DOWN),
         Phase.DOWN: (
             config.fingertip_radius - config.preload,

@@ -304,6 +304,7 @@ def BuildParkController(
             polar.GetOutputPort(name), allocation.GetInputPort(name)
         )
 
+    d_mt = marker_above_fingertip(plant=nominal.arms[0].plant)
     supervisor = builder.AddSystem(
         PushSupervisor(
             arms=tuple(names),
@@ -312,11 +313,10 @@ def BuildParkController(
                 cameras=nominal.cameras,
                 target_corners=corners_T,
                 box_size=nominal.box_size,
+                marker_above_fingertip=d_mt,
                 push_height=push_height(
                     box_height=nominal.box_height,
-                    marker_above_fingertip=marker_above_fingertip(
-                        plant=nominal.arms[0].plant
-                    ),
+                    marker_above_fingertip=d_mt,
                 ),
             ),
             config=config,

@@ -387,6 +387,9 @@ class SupervisorModels:
     cameras: VirtualCameras
     target_corners: np.ndarray
     box_size: tuple[float, float]
+    marker_above_fingertip: float
+    """The marker's height above the fingertip's centre in the nominal
+    arm's tool model (m)."""
     push_height: float = 0.0
     """How far above the top plane (nominal m) the markers push, turn and
     retreat (``top_plane.push_height``)."""
@@ -403,6 +406,12 @@ class Setup:
     @functools.cached_property
     def gains(self) -> PolarGains:
         return polar_gains(self.config)
+
+    @property
+    def transit_height(self) -> float:
+        """The markers' height above the top plane (nominal m) on the way
+        over the box: the fingertips ``clearance`` above it."""
+        return self.models.marker_above_fingertip + self.config.clearance
 
 
 def polar_gains(config: ParkConfig) -> PolarGains:

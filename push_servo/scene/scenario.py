@@ -255,6 +255,12 @@ class ParkConfig:
     delta_gamma_deg: float = 10.0
     max_push_speed_px: float = 40.0
     standoff: float = 0.06
+    # How far above the box top the fingertips pass (m) on the way to a
+    # contact, and rise to after a push or a turn (LIFT). The markers'
+    # height then, above the top plane, is this plus the tool's marker
+    # height above its fingertip (the markers at clearance themselves left
+    # the fingertips 2.5 cm over the top: wide seed 1011's left tool swept
+    # the box round 18 deg on its way to the next face).
     clearance: float = 0.10
     approach_speed: float = 0.15
     preload: float = 0.003

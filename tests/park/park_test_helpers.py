@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from push_servo.park.controller import marker_above_fingertip
 from push_servo.park.motion import desired_point
 from push_servo.park.phases import (
     Frame,
@@ -23,6 +24,7 @@ from push_servo.park.phases import (
 from push_servo.park.steps import advance
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.polar_state import canonical_corners
+from push_servo.scene.builder import MakeArmControlPlant
 from push_servo.scene.scenario import ParkConfig, Scenario
 from push_servo.scene.stereo_head import stereo_camera_poses
 from push_servo.stereo.nominal_model import true_rig, virtual_cameras
@@ -62,6 +64,9 @@ class Bench:
             cameras=virtual_cameras(rig=self.rig),
             target_corners=target,
             box_size=self.size[:2],
+            marker_above_fingertip=marker_above_fingertip(
+                plant=MakeArmControlPlant(arm_config=self.scenario.arms[0])
+            ),
             push_height=self.push_height,
         )
         config = self.config or self.scenario.park

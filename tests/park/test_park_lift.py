@@ -24,7 +24,15 @@ def _tips(park, context):
 
 
 def test_a_later_push_lifts_the_tips_straight_up_first():
+    """After a push (here: as if one had ended at the home posture) both
+    fingertips rise straight up until they stand ``clearance`` above the
+    box top. A clearance of 0.2 m (the home fingertips stand 0.1 m above
+    the default box) makes it a lift of 0.1 m. The true rig as the
+    nominal one: the height is the top plane's, and with the default 5 %
+    rig error the two lifts end 0.5 and 3 cm above it."""
     scenario = Scenario()
+    scenario.park.clearance = 0.2
+    scenario.controller.rig_error = 0.0
     park = BuildParkDiagram(scenario=scenario)
     simulator = Simulator(park.diagram)
     simulator.AdvanceTo(0.2)
@@ -41,8 +49,10 @@ def test_a_later_push_lifts_the_tips_straight_up_first():
     )
     # The lift (0.1 m at 0.15 m/s, minimum jerk: 1.25 s) and its settling.
     simulator.AdvanceTo(1.8)
-    moved = _tips(park, context) - start
-    clearance = scenario.park.clearance
-    # Up by the clearance, within the nominal rig's 5 % and tracking.
-    np.testing.assert_allclose(moved[:, 2], clearance, rtol=0.2)
-    assert np.all(np.linalg.norm(moved[:, :2], axis=1) < 0.2 * clearance)
+    tips = _tips(park, context)
+    moved = tips - start
+    rise = scenario.box.size[2] + scenario.park.clearance - start[:, 2]
+    assert np.all(rise > 0.09)
+    # Up to the clearance over the top, within the arms' tracking.
+    np.testing.assert_allclose(moved[:, 2], rise, atol=0.005)
+    assert np.all(np.linalg.norm(moved[:, :2], axis=1) < 0.2 * rise)

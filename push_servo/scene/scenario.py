@@ -302,7 +302,7 @@ class ParkConfig:
     arm_side_cone_deg: float = 75.0
     # How far (in units of the image distance between the two markers) the
     # pushing points may both lie beyond the midpoint on one arm's side
-    # (park.planner.arms_side_predicate); 0 leaves it unchecked.
+    # (park.arms_side.arms_side_predicate); 0 leaves it unchecked.
     arm_max_cross: float = 0.1
     # Turn first (phase TURN, pushing.box_rotation): when the rollout says
     # one push cannot park the box (or the turn would be larger than

@@ -3,7 +3,7 @@ neither arm reaches across to the other's side."""
 
 import numpy as np
 
-from push_servo.park.planner import arms_side_predicate
+from push_servo.park.arms_side import arms_side_predicate
 
 # Object coordinates (m) to pixels: 1 px per mm, the box centre at
 # (320, 240); object +y is image +y.

@@ -241,17 +241,20 @@ def move_step(
             setup=setup,
             behind=behind,
             height=height,
-            # DOWN and CONTACT take min_segment_time: the timing the
-            # shipped campaign parks with (the speed-limited timing, 1.875
-            # x distance / speed, was never in effect for them; see
-            # README). The move over to the next contact point after a
-            # LIFT is at the approach speed, as the first one from WAIT:
-            # in min_segment_time, 0.3-0.5 m over the box to a new face
-            # asked 1-2 m/s of the arms, which left their markers 0.35 m
-            # behind and drove a fingertip down to 4 cm above the table
-            # and the arms into each other (wide seed 1005 after a move
-            # of the camera).
-            speed=config.approach_speed if phase == Phase.LIFT else None,
+            # CONTACT takes min_segment_time: the timing the shipped
+            # campaign parks with (the speed-limited timing, 1.875 x
+            # distance / speed, was never in effect for it; see README).
+            # The move over to the next contact point after a LIFT is at
+            # the approach speed, as the first one from WAIT: in
+            # min_segment_time, 0.3-0.5 m over the box to a new face asked
+            # 1-2 m/s of the arms, which left their markers 0.35 m behind
+            # and drove a fingertip down to 4 cm above the table and the
+            # arms into each other (wide seed 1005 after a move of the
+            # camera). So is DOWN, from the transit height: 0.1 + 0.075 m
+            # in min_segment_time (0.66 m/s) drove wide seed 1000's
+            # fingertip onto the table at 675 N and 1001's link 7 into
+            # the box at 2.8 kN.
+            speed=None if phase == Phase.DOWN else config.approach_speed,
         )
     return state, after
 

@@ -188,7 +188,10 @@ def test_the_move_over_after_a_lift_keeps_to_the_approach_speed():
     points: that segment takes the approach speed's time (1.875 x
     distance / speed: the minimum-jerk peak at approach_speed), not
     min_segment_time (wide seed 1005: 0.4 m in 0.5 s drove a fingertip
-    down to 4 cm above the table); the short DOWN after it keeps
+    down to 4 cm above the table). So does DOWN, from the transit height
+    (the fingertips ``clearance`` above the top) to the push height
+    (0.66 m/s in min_segment_time drove wide seed 1000's fingertip onto
+    the table); the short move onto the face (CONTACT) keeps
     min_segment_time."""
     config = dc.replace(ParkConfig(), stall_time=1.0)
     bench = Bench(config=config)
@@ -207,6 +210,17 @@ def test_the_move_over_after_a_lift_keeps_to_the_approach_speed():
         pose=(0.625, 0.021, 117.1),
         state=state,
         until=lambda s: s.phase == Phase.DOWN,
+    )
+    for arm in state.arms:
+        distance = float(np.linalg.norm(arm.p1 - arm.p0))
+        assert distance == pytest.approx(bench.setup.transit_height, rel=0.05)
+        peak = 1.875 * distance / arm.T
+        assert peak == pytest.approx(config.approach_speed, rel=1e-9)
+    state, _ = _run(
+        bench,
+        pose=(0.625, 0.021, 117.1),
+        state=state,
+        until=lambda s: s.phase == Phase.CONTACT,
     )
     assert all(arm.T == config.min_segment_time for arm in state.arms)
 

@@ -24,6 +24,7 @@ import dataclasses as dc
 
 import numpy as np
 
+from push_servo.park.frame import Frame
 from push_servo.park.motion import (
     behind_contact,
     segments_done,
@@ -31,7 +32,6 @@ from push_servo.park.motion import (
     waypoint,
 )
 from push_servo.park.phases import (
-    Frame,
     Outcome,
     Phase,
     Setup,
@@ -47,6 +47,10 @@ from push_servo.pushing.polar_state import (
     polar_state_from_corners,
 )
 
+MAX_TURNS_IN_A_ROW = 2
+"""A turn is planned right after a turn only when no push is feasible
+from there, and so at most this many turns in a row (wide seeds 1000 and
+1001 were refused the push right after their first turn)."""
 REPLAN_RHO_PX = 5.0
 REPLAN_PHI_DEG = 2.0
 """The progress (image) a stalled push must have made to be followed by
@@ -103,7 +107,7 @@ def wait_step(
         corners_left=frame.corners_left,
         corners_right=frame.corners_right,
     )
-    move = plan(
+    inputs = dict(
         corners=frame.corners_left,
         H_IO=frame.H_IO,
         target_corners=target_in_view(models=models, transfer=frame.transfer),
@@ -111,7 +115,6 @@ def wait_step(
         size=models.box_size,
         gains=setup.gains,
         config=config,
-        may_turn=not state.turned,
         within_reach=None
         if frame.bases is None
         else reach_test(
@@ -121,6 +124,13 @@ def wait_step(
             height=models.push_height,
         ),
     )
+    move = plan(**inputs, may_turn=not state.turned)
+    if (
+        isinstance(move, Refused)
+        and state.turned
+        and state.turns_in_a_row < MAX_TURNS_IN_A_ROW
+    ):
+        move = plan(**inputs, may_turn=True)  # No push from here: turn.
     if isinstance(move, Refused):
         state.plan = refused_plan()
         state.outcome = Outcome.REFUSED
@@ -131,6 +141,9 @@ def wait_step(
     if move.turn is None:
         state.pushes += 1
         state.turned = False
+        state.turns_in_a_row = 0
+    else:
+        state.turns_in_a_row += 1
     state.plan = move.push.to_vector()
     state.plane_n, state.plane_d = plane.n, plane.d
     state.plane_scale = frame.zoom

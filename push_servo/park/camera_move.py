@@ -29,10 +29,10 @@ extrinsics; this is the same recovery carried into parking.
 import numpy as np
 
 from push_servo.park.approach import back_off_and_replan, hold_here
+from push_servo.park.frame import Frame
 from push_servo.park.phases import (
     TERMINAL,
     TOUCHING,
-    Frame,
     Outcome,
     Phase,
     Setup,

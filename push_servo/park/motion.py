@@ -10,7 +10,8 @@ plane (``park.top_plane``).
 
 import numpy as np
 
-from push_servo.park.phases import ArmState, Frame, Phase, SupervisorState
+from push_servo.park.frame import Frame
+from push_servo.park.phases import ArmState, Phase, SupervisorState
 from push_servo.park.top_plane import Plane, point_above
 from push_servo.pushing.pushing_points import object_to_image
 from push_servo.stereo.rig import StereoRig

@@ -32,8 +32,9 @@ import math
 import numpy as np
 
 from push_servo.park.approach import plane_of, start_retreat
+from push_servo.park.frame import Frame
 from push_servo.park.motion import behind_contact, waypoint
-from push_servo.park.phases import Frame, Phase, Setup, SupervisorState
+from push_servo.park.phases import Phase, Setup, SupervisorState
 from push_servo.park.top_plane import lift_velocity
 from push_servo.pushing.control_law import reference_point
 from push_servo.pushing.lateral_slip import lateral_displacement

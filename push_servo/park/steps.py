@@ -26,11 +26,11 @@ from push_servo.park.approach import (
     wait_step,
 )
 from push_servo.park.camera_move import follow_camera_move
+from push_servo.park.frame import Frame
 from push_servo.park.phases import (
     MOVES,
     TERMINAL,
     TRANSITIONS,
-    Frame,
     Outcome,
     Phase,
     Setup,

@@ -20,10 +20,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
+from push_servo.park.frame import Frame
 from push_servo.park.motion import desired_point
 from push_servo.park.phases import (
     ArmState,
-    Frame,
     Phase,
     Setup,
     StateView,

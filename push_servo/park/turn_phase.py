@@ -23,9 +23,9 @@ import math
 import numpy as np
 
 from push_servo.park.approach import plane_of, start_retreat
+from push_servo.park.frame import Frame
 from push_servo.park.motion import behind_contact
 from push_servo.park.phases import (
-    Frame,
     Phase,
     Setup,
     SupervisorState,

@@ -27,10 +27,10 @@ a move of the camera re-expresses ``view_p`` (``park.camera_move``).
 import numpy as np
 
 from push_servo.park.approach import back_off_and_replan, box_last_seen
+from push_servo.park.frame import Frame
 from push_servo.park.motion import start_segment
 from push_servo.park.phases import (
     TOUCHING,
-    Frame,
     Phase,
     Setup,
     SupervisorState,

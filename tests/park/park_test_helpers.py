@@ -12,9 +12,9 @@ import math
 import numpy as np
 
 from push_servo.park.controller import marker_above_fingertip
+from push_servo.park.frame import Frame
 from push_servo.park.motion import desired_point
 from push_servo.park.phases import (
-    Frame,
     Phase,
     Setup,
     SupervisorModels,

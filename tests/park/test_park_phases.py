@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from park_test_helpers import HOME_MARKERS_W, Bench
 
-from push_servo.park.approach import plane_of, wait_step
+from push_servo.park.approach import MAX_TURNS_IN_A_ROW, plane_of, wait_step
 from push_servo.park.motion import behind_contact, desired_point, waypoint
 from push_servo.park.phases import (
     TRANSITIONS,
@@ -598,3 +598,23 @@ def test_a_push_that_holds_still_stalls_whatever_its_error(phi):
     assert stalled[-1] and not stalled[-3]
     state.reset_stall()
     assert not update_stall(state, x=[30.0, 0.0, phi], setup=bench.setup)
+
+
+@pytest.mark.parametrize("turns", [1, 2])
+def test_a_turn_follows_a_turn_only_when_no_push_is_feasible(turns):
+    """Right after a turn the planner plans a push; when none is feasible
+    from there (wide seeds 1000 and 1001 were refused so) a second turn is
+    planned, but not a third in a row."""
+    bench = Bench()
+    pose = (0.55, 0.05, 0.0)  # no push from here, a turn and a push are
+    frame = bench.frame(t=0.0, pose=pose)
+    after_turn = dc.replace(
+        initial_state(), moves=turns, turned=True, turns_in_a_row=turns
+    )
+    state, phase = wait_step(frame, after_turn, bench.setup)
+    if turns < MAX_TURNS_IN_A_ROW:
+        assert phase == Phase.LIFT
+        assert state.turning and state.turns_in_a_row == turns + 1
+    else:
+        assert phase == Phase.FAILED
+        assert state.outcome == Outcome.REFUSED

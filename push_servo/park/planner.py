@@ -382,7 +382,7 @@ def plan(
         gains: P1's law.
         config: the park configuration.
         may_turn: whether a turn first may be planned (not right after
-            one).
+            one, unless no push is feasible: ``approach.wait_step``).
         within_reach: the arms' reach test (step 6); None: no test.
     """
     rules = dict(

@@ -27,7 +27,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
-from pydrake.systems.primitives import Multiplexer, PassThrough
+from pydrake.systems.primitives import Demultiplexer, Multiplexer, PassThrough
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.config_io import ConfigError
@@ -405,12 +405,19 @@ def BuildParkController(
         )
         builder.Connect(servo.p_ClT, supervisor.GetInputPort(f"{n}_p_ClT"))
         builder.Connect(supervisor.GetOutputPort(f"{n}_enable"), servo.enable)
-        builder.Connect(supervisor.GetOutputPort(f"{n}_X_sd"), servo.X_sd)
-        builder.Connect(supervisor.GetOutputPort(f"{n}_Xdot_sd"), servo.Xdot_sd)
+        # The supervisor's (X_sd, Xdot_sd), split in C++: one Python
+        # evaluation per tick for both.
+        desired = builder.AddSystem(Demultiplexer([3, 3]))
+        desired.set_name(f"{n}_desired")
+        builder.Connect(
+            supervisor.GetOutputPort(f"{n}_desired"), desired.get_input_port()
+        )
+        builder.Connect(desired.get_output_port(0), servo.X_sd)
+        builder.Connect(desired.get_output_port(1), servo.Xdot_sd)
         builder.ExportOutput(servo.tau, f"{n}_torque")
         builder.ExportOutput(feature[f"left_{n}_marker"], f"{n}_marker")
         builder.ExportOutput(servo.X_s, f"{n}_X_s")
-        builder.ExportOutput(supervisor.GetOutputPort(f"{n}_X_sd"), f"{n}_X_sd")
+        builder.ExportOutput(desired.get_output_port(0), f"{n}_X_sd")
         builder.ExportOutput(servo.R_ClW, f"{n}_R_ClB")
 
     builder.ExportOutput(supervisor.GetOutputPort("phase"), "phase")

@@ -13,14 +13,11 @@ steps in ``park.approach``, ``park.push_phase`` and ``park.turn_phase``;
 the planner in ``park.planner``. ``docs/architecture.md`` draws the whole.
 """
 
-import math
-from types import SimpleNamespace
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
-from push_servo.park.motion import desired_point
+from push_servo.park.desired import DesiredPath
 from push_servo.park.phases import (
     ArmState,
     Frame,
@@ -37,11 +34,8 @@ from push_servo.park.phases import (
 from push_servo.park.steps import advance
 from push_servo.pushing.plan import PLAN_SIZE
 from push_servo.scene.scenario import ParkConfig
-from push_servo.stereo.visual_space import visual_position_of_point
 
 SIDES = ("left", "right")
-# (X_sd, Xdot_sd) while an arm has no desired point.
-_NO_DESIRED = (np.zeros(3), np.zeros(3))
 
 
 class PushSupervisor(LeafSystem):
@@ -74,8 +68,7 @@ class PushSupervisor(LeafSystem):
         - outcome
         - tool_left
         - tool_right
-        - <arm>_X_sd
-        - <arm>_Xdot_sd
+        - <arm>_desired
         - <arm>_enable
 
     - ``box_corners_*``, ``box_valid_*``: ``BoxFeatures`` of each camera.
@@ -97,9 +90,10 @@ class PushSupervisor(LeafSystem):
       an ``Outcome`` (RUNNING until the episode ends).
     - ``tool_left``, ``tool_right``: the markers of the arms that take the
       left and right pushing points, for ``PusherAllocation``.
-    - ``<arm>_X_sd``, ``<arm>_Xdot_sd``: the desired marker point and
-      velocity in P2's 3-D visual space; ``<arm>_enable``: 0 while the
-      arm must hold still (features lost, or WAIT).
+    - ``<arm>_desired``: ``X_sd`` and ``Xdot_sd`` (3 each), the desired
+      marker point and velocity in P2's 3-D visual space (one port, so
+      one evaluation per tick; ``park.desired``); ``<arm>_enable``: 0
+      while the arm must hold still (features lost, or WAIT).
     """
 
     def __init__(
@@ -198,8 +192,8 @@ class PushSupervisor(LeafSystem):
                 prerequisites_of_calc=xd | markers,
             )
         for i, arm in enumerate(self._arms):
-            # What desired_point reads of the state, read out of the state
-            # vector once per update instead of at every tick.
+            # What stays fixed of the desired point between updates, read
+            # out of the state once per update (park.desired).
             segment = self.DeclareCacheEntry(
                 description=f"{arm}_segment",
                 value_producer=ValueProducer(
@@ -209,22 +203,13 @@ class PushSupervisor(LeafSystem):
                 prerequisites_of_calc=xd,
             )
             # X_sd and Xdot_sd move with time between updates, so they are
-            # computed at each tick that asks, once for both ports.
-            desired = self.DeclareCacheEntry(
-                description=f"{arm}_desired",
-                value_producer=ValueProducer(
-                    allocate=lambda: AbstractValue.Make(_NO_DESIRED),
-                    calc=self._make_desired_calc(segment),
-                ),
+            # computed at each tick that asks, once for both.
+            self.DeclareVectorOutputPort(
+                f"{arm}_desired",
+                6,
+                self._make_desired_calc(segment),
                 prerequisites_of_calc={segment.ticket(), self.time_ticket()},
             )
-            for k, name in enumerate(("X_sd", "Xdot_sd")):
-                self.DeclareVectorOutputPort(
-                    f"{arm}_{name}",
-                    3,
-                    self._make_desired_output(desired, k),
-                    prerequisites_of_calc={desired.ticket()},
-                )
             self.DeclareVectorOutputPort(
                 f"{arm}_enable",
                 1,
@@ -307,73 +292,30 @@ class PushSupervisor(LeafSystem):
 
     # -- outputs -----------------------------------------------------------
 
-    def _visual(self, p_Cl):
-        return visual_position_of_point(
-            cameras=self._models.cameras, p_ClQ=p_Cl
-        )
-
     def _make_segment_calc(self, i):
-        """The calc of arm i's segment: the fields of the state and of the
-        arm's state that ``desired_point`` reads, as (state, arm) copies
-        with the StateView's types (the same numbers)."""
+        """The calc of arm i's segment: a ``DesiredPath`` of this update's
+        state and arm state."""
 
         def calc(context, value):
-            state = self._view(context)
-            arm = self._arm_view(context, i)
             value.set_value(
-                (
-                    SimpleNamespace(
-                        **{
-                            k: getattr(state, k)
-                            for k in ("t_last", "enabled", "phase", "clock")
-                        }
-                    ),
-                    SimpleNamespace(
-                        **{
-                            k: getattr(arm, k).copy()
-                            for k in ("pd", "vd", "p0", "p1")
-                        },
-                        T=arm.T,
-                        t0=arm.t0,
-                    ),
-                )
-            )
-
-        return calc
-
-    def _make_desired_calc(self, segment):
-        """The calc of an arm's (X_sd, Xdot_sd) from its ``segment`` cache
-        entry: its desired point in P2's visual space (eq. 8) and that
-        point's velocity, a central difference along the 3-D velocity
-        (zero, as the difference gives it, for a point at rest)."""
-
-        def calc(context, value):
-            state, arm = segment.Eval(context)
-            p, pdot = desired_point(state=state, arm=arm, t=context.get_time())
-            coordinates = p.tolist()
-            if not all(map(math.isfinite, coordinates)) or not any(coordinates):
-                value.set_value(_NO_DESIRED)
-                return
-            X = self._visual(p)
-            if not any(pdot.tolist()):
-                # p + h pdot = p - h pdot = p: the difference is 0 exactly.
-                value.set_value((X, np.zeros(3)))
-                return
-            h = 1e-4
-            value.set_value(
-                (
-                    X,
-                    (self._visual(p + h * pdot) - self._visual(p - h * pdot))
-                    / (2 * h),
+                DesiredPath(
+                    state=self._view(context),
+                    arm=self._arm_view(context, i),
+                    cameras=self._models.cameras,
                 )
             )
 
         return calc
 
     @staticmethod
-    def _make_desired_output(entry, k):
+    def _make_desired_calc(segment):
+        """The calc of an arm's (X_sd, Xdot_sd) from its ``segment`` cache
+        entry: its desired point in P2's visual space (eq. 8) and that
+        point's velocity, a central difference along the 3-D velocity
+        (zero, as the difference gives it, for a point at rest)."""
+
         def calc(context, output):
-            output.SetFromVector(entry.Eval(context)[k])
+            output.SetFromVector(segment.Eval(context).at(context.get_time()))
 
         return calc
 

@@ -2,7 +2,7 @@
 git revisions, timed alternately in one run.
 
     python benchmarks/ab_park.py REV [REV ...] [--rounds 3] [--duration 8]
-        [--floor] [--json OUT.json]
+        [--floor] [--systems] [--json OUT.json]
 
 Each revision (``WT`` for the working tree) is extracted with ``git
 archive`` (``revisions.py``'s way) and run in a child process of its own,
@@ -12,10 +12,14 @@ scenario, times ``Simulator.AdvanceTo(duration)`` (building not counted)
 and reports the wall time, the process's CPU time (less sensitive to the
 other processes of a busy machine), the simulator's step count and the
 final plant state. ``--floor`` adds bench_park's (b), the working tree's
-scene without cameras, to every round. The report gives the medians and
-their change against the first revision, and how far each revision's
-final box pose lies from the first's (position in mm, yaw in degrees;
-"bitwise equal" when the whole plant state is).
+scene without cameras, to every round, and with it (d)/(b) per
+revision. ``--systems`` times every Python system's callbacks in the
+children too (the working tree's ``callback_timing``, about a
+microsecond per call, alike for all) and reports each system's median
+seconds per revision. The report gives the medians and their change
+against the first revision, and how far each revision's final box pose
+lies from the first's (position in mm, yaw in degrees; "bitwise equal"
+when the whole plant state is).
 """
 
 from __future__ import annotations
@@ -41,6 +45,11 @@ from push_servo.park.diagram import BuildParkDiagram
 from push_servo.scene.scenario import load_scenario
 from push_servo.simulate import make_simulator
 
+timer = None
+if len(sys.argv) > 3:
+    sys.path.insert(0, sys.argv[3])
+    from callback_timing import CallbackTimer
+    timer = CallbackTimer().__enter__()
 scenario = load_scenario()
 if sys.argv[2] == "floor":
     from push_servo.scene.builder import BuildSceneDiagram
@@ -56,10 +65,13 @@ simulator = make_simulator(
     diagram=built.diagram, config=scenario.simulator_config
 )
 simulator.Initialize()
+if timer is not None:
+    timer.reset()
 start, start_cpu = time.perf_counter(), time.process_time()
 simulator.AdvanceTo(float(sys.argv[1]))
 wall = time.perf_counter() - start
 cpu = time.process_time() - start_cpu
+systems = {} if timer is None else timer.by_system()
 plant = built.scene.plant
 context = plant.GetMyContextFromRoot(simulator.get_context())
 X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName("box"))
@@ -68,6 +80,7 @@ print(json.dumps({
     "cpu_s": cpu,
     "package": push_servo.__file__,
     "steps": simulator.get_num_steps_taken(),
+    "systems_s": systems,
     "box_p": X_WB.translation().tolist(),
     "box_R": X_WB.rotation().matrix().tolist(),
     "state": plant.GetPositionsAndVelocities(context).tolist(),
@@ -85,9 +98,12 @@ def extract(revision: str, into: Path) -> Path:
     return target
 
 
-def run(source: Path, duration: float, what: str = "park") -> dict:
+def run(
+    source: Path, duration: float, what: str = "park", systems: bool = False
+) -> dict:
+    timing = [str(_ROOT / "benchmarks")] if systems else []
     out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(duration), what],
+        [sys.executable, "-c", _CHILD, str(duration), what, *timing],
         cwd=source,
         env={**os.environ, "PYTHONPATH": str(source)},
         check=True,
@@ -106,6 +122,30 @@ def pose_difference(a: dict, b: dict) -> tuple[float, float]:
     return dp, angle
 
 
+def _print_systems(revisions, results, summary) -> None:
+    """Each Python system's median seconds per revision (``--systems``),
+    largest first in the first revision; into ``summary`` too."""
+    medians = {}
+    for r in revisions:
+        rounds = [x["systems_s"] for x in results[(r, "park")]]
+        names = {n for x in rounds for n in x}
+        medians[r] = {
+            n: statistics.median(x.get(n, 0.0) for x in rounds) for n in names
+        }
+        summary[f"{r} park"]["systems_s"] = medians[r]
+    names = sorted(
+        {n for m in medians.values() for n in m},
+        key=lambda n: -medians[revisions[0]].get(n, 0.0),
+    )
+    print("Python systems, median seconds:")
+    print("  " + "".join(f"{r[:10]:>11s}" for r in revisions))
+    for n in names:
+        cells = "".join(f"{medians[r].get(n, 0.0):11.2f}" for r in revisions)
+        print(f"  {cells}  {n}")
+    totals = "".join(f"{sum(medians[r].values()):11.2f}" for r in revisions)
+    print(f"  {totals}  (all)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("revisions", nargs="+")
@@ -116,6 +156,11 @@ def main() -> None:
         action="store_true",
         help="time bench_park's (b) (the working tree's scene without "
         "cameras, Drake's holding controllers) in each round too",
+    )
+    parser.add_argument(
+        "--systems",
+        action="store_true",
+        help="time each Python system's callbacks (callback_timing)",
     )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
@@ -128,7 +173,7 @@ def main() -> None:
         sources.setdefault("WT", _ROOT)
         for k in range(args.rounds):
             for r, what in runs:
-                result = run(sources[r], args.duration, what)
+                result = run(sources[r], args.duration, what, args.systems)
                 assert result["package"].startswith(str(sources[r]))
                 results[(r, what)].append(result)
                 print(
@@ -167,6 +212,15 @@ def main() -> None:
             )
         summary[f"{r} {what}"] = entry
         print(line)
+    floor = summary.get("WT floor")
+    if floor is not None:
+        for r in args.revisions:
+            entry = summary[f"{r} park"]
+            ratio = entry["median_wall_s"] / floor["median_wall_s"]
+            entry["ratio_d_over_b"] = ratio
+            print(f"  (d)/(b) {r:12s} {ratio:.2f}")
+    if args.systems:
+        _print_systems(args.revisions, results, summary)
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
 

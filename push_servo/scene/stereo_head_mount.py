@@ -104,8 +104,11 @@ class StereoHeadMount(LeafSystem):
             poses = FramePoseVector()
             poses.set_value(self.frame_id, X_WH)
             self._poses[id(X_WH)] = poses
-        # The outputs depend on time only.
-        timed = {self.time_ticket()}
+        # The outputs depend on time only, and on nothing for a head that
+        # never moves: then Drake computes them once, not at every step.
+        timed = {
+            self.time_ticket() if len(schedule) > 1 else self.nothing_ticket()
+        }
         self.DeclareAbstractOutputPort(
             "geometry_pose",
             lambda: Value(FramePoseVector()),

@@ -69,3 +69,29 @@ def test_geometry_pose_follows_the_schedule():
         assert poses.value(mount.frame_id).IsExactlyEqualTo(X_WH)
         expected = pose_at(schedule=mount._schedule, t=t)
         assert X_WH.IsExactlyEqualTo(expected)
+
+
+def test_a_head_that_never_moves_is_posed_once(monkeypatch):
+    """Without moves the poses depend on nothing: SceneGraph's reads at
+    every plant step take the one computed value."""
+    from pydrake.systems.analysis import Simulator
+
+    from push_servo.scene.stereo_head_mount import StereoHeadMount
+
+    calls = []
+    calc = StereoHeadMount._calc_geometry_pose
+
+    def counted(self, context, output):
+        calls.append(context.get_time())
+        calc(self, context, output)
+
+    monkeypatch.setattr(StereoHeadMount, "_calc_geometry_pose", counted)
+    built = BuildSceneDiagram(scenario=Scenario(cameras_enabled=False))
+    simulator = Simulator(built.diagram)
+    simulator.AdvanceTo(0.05)
+    assert simulator.get_num_steps_taken() >= 40
+    assert len(calls) == 1
+    mount = built.diagram.GetSubsystemByName("stereo_head_mount")
+    sub = mount.GetMyContextFromRoot(simulator.get_context())
+    poses = mount.GetOutputPort("geometry_pose").Eval(sub)
+    assert poses.value(mount.frame_id).IsExactlyEqualTo(mount._schedule[0][1])

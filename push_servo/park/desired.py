@@ -8,8 +8,11 @@ that stays fixed between two updates (the phase, the segment or the push
 law's point and velocity, the virtual cameras) read out of the state
 once per update, so that a tick does only what moves with time: the same
 operations in the same order on the same numbers as ``desired_point``,
-``visual_position_of_point`` and the difference, on Python floats, so the
-same result to the bit (``tests/park/test_supervisor_desired.py``).
+``visual_position_of_point`` and the difference, on Python floats (but
+for eq. 2's product with R_VCl, which NumPy makes, and which is left out
+for V = Cl, the default, where it gives a finite point back but for the
+sign of a zero coordinate, which no X depends on), so the same
+result to the bit (``tests/park/test_supervisor_desired.py``).
 While the point cannot move (features lost, or the segment has ended:
 then it stays ended for any later time of the update, and its point is
 the segment's end) the first such result is kept for the later times.
@@ -73,7 +76,8 @@ class DesiredPath:
         self._t0 = arm.t0
         self._T = max(arm.T, 1e-6)
         # None for V = Cl (R_VCl the identity, the default): p_V = p is
-        # what the product gives for a finite p (x 1 + y 0 + z 0 = x).
+        # what the product gives for a finite p (x 1 + y 0 + z 0 = x, but
+        # for the sign of a zero x, which eq. 8 never shows: x - o11).
         R = cameras.R_VCl
         self._R_T = None if np.array_equal(R, np.eye(3)) else R.T
         c, s = _cos_sin(cameras.theta)

@@ -285,9 +285,10 @@ def search_turn(
     of steps 1-2, planned on the turned box's image (``turned_corners``),
     is predicted to park it: the turn, that push and its verdict. When no
     turn does, the turn after which a push is at least possible and is
-    predicted to end nearest the goal (``predicted_error``): a move that makes
-    progress, after which the planner runs again on the new image. None
-    when no turn leaves a face to push."""
+    predicted to end nearest the goal (``predicted_error``) among those
+    the arms can make (``couple_turn``): a move that makes progress, after
+    which the planner runs again on the new image. None when no turn the
+    arms can make leaves a face to push."""
     target = np.asarray(target_corners, float).reshape(4, 2)
 
     def state(angle):  # rho, alpha, phi of the box turned by ``angle``
@@ -337,8 +338,9 @@ def search_turn(
         if not (parked or converges):
             if predicted is not None:
                 error = _error(_verdict(predicted.prediction))
-                if error < fallback_error:
-                    fallback, fallback_error = (angle, x, predicted), error
+                turn = turn_by(angle, x) if error < fallback_error else None
+                if turn is not None:  # The arms make this turn.
+                    fallback, fallback_error = (turn, predicted), error
             continue
         turn = turn_by(angle, x)
         if turn is None:
@@ -351,11 +353,9 @@ def search_turn(
         push = PushPlan(y_obj=-turn.inward[0], p_obj=turn.points)
         return turn, push, np.array([1.0, 0.0, 0.0, 0.0])
     if fallback is not None:
-        angle, x, predicted = fallback
-        turn = turn_by(angle, x)
-        if turn is not None:
-            push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
-            return turn, push, _verdict(predicted.prediction)
+        turn, predicted = fallback
+        push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
+        return turn, push, _verdict(predicted.prediction)
     return None
 
 

@@ -16,8 +16,10 @@ from push_servo.park.planner import (
     plan,
     search_turn,
 )
-from push_servo.pushing.box_rotation import turned_corners
+from push_servo.pushing.box_rotation import rotated_point, turned_corners
 from push_servo.pushing.polar_state import object_homography
+from push_servo.pushing.push_prediction import predicted_error
+from push_servo.pushing.pushing_points import object_to_image
 
 # The default goal (0.74, 0, 90), the box 0.12 m short of it and turned
 # 70 deg: one push cannot park it.
@@ -149,3 +151,41 @@ def test_when_no_turn_parks_the_one_that_ends_nearest_is_taken():
     planned = _plan(bench, corners, may_turn=True)
     assert isinstance(planned, Move) and planned.turn is not None
     assert planned.turn.angle == pytest.approx(turn.angle)
+
+
+def test_the_nearest_ending_turn_is_one_the_arms_can_make():
+    """When the arms cannot make the turn that would end nearest (here a
+    reach test that refuses its contacts), the search takes the nearest
+    of the turns they can make, not none (wide seed 1005 was refused at
+    once so)."""
+    pose = (0.6, 0.2, 60.0)  # no turn parks it; three leave a push
+    bench, size, corners, H_IO, found = _search(pose)
+    best, _, verdict = found
+    assert verdict[0] < 0.5
+    angle = best.sense * best.angle
+    refused = [
+        object_to_image(H_IO=H_IO, p=rotated_point(p_obj=p, angle=angle))
+        for p in best.points
+    ]
+
+    def within_reach(arm, uv):
+        uv = np.atleast_2d(uv)
+        return not np.any(np.linalg.norm(uv - refused[arm], axis=1) < 1e-6)
+
+    rules = _rules(bench)
+    dut = search_turn(
+        H_IO=H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=bench.frame(t=0.0, pose=pose).markers,
+        size=size,
+        config=bench.setup.config,
+        rules=rules,
+        within_reach=within_reach,
+    )
+    assert dut is not None
+    turn, _, other = dut
+    assert turn.sense * turn.angle != pytest.approx(angle)
+    error = predicted_error
+    assert error(position_error=other[1], yaw_error_deg=other[2]) >= error(
+        position_error=verdict[1], yaw_error_deg=verdict[2]
+    )

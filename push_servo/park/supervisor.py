@@ -268,6 +268,7 @@ class PushSupervisor(LeafSystem):
     def read_frame(self, context) -> Frame:
         """Every input of this update."""
         arms = self._arms
+        p_ClT = np.array([self._eval(context, f"{a}_p_ClT") for a in arms])
         return Frame(
             t=context.get_time(),
             corners_left=self._eval(context, "box_corners_left").reshape(4, 2),
@@ -285,7 +286,7 @@ class PushSupervisor(LeafSystem):
                 bool(self._eval(context, f"{a}_marker_valid")[0] > 0.5)
                 for a in arms
             ),
-            p_ClT=np.array([self._eval(context, f"{a}_p_ClT") for a in arms]),
+            p_ClT=p_ClT,
             polar_state=self._eval(context, "polar_state"),
             object_velocity=self._eval(context, "object_velocity"),
             object_frame=self._eval(context, "object_frame"),
@@ -298,12 +299,13 @@ class PushSupervisor(LeafSystem):
                 bool(self._eval(context, f"{a}_marker_seen")[0] > 0.5)
                 for a in arms
             ),
-            bases=self._bases(context),
+            bases=self._bases(context, p_ClT),
         )
 
-    def _bases(self, context) -> tuple | None:
-        """Each arm's estimated base (``reach.arm_base``), or None unless
-        every arm's ``R_ClB`` and ``p_BT`` are connected."""
+    def _bases(self, context, p_ClT) -> tuple | None:
+        """Each arm's estimated base (``reach.arm_base``) from its marker's
+        point ``p_ClT[i]``, or None unless every arm's ``R_ClB`` and
+        ``p_BT`` are connected."""
         ports = [
             self._in[f"{a}_{name}"]
             for a in self._arms
@@ -313,11 +315,11 @@ class PushSupervisor(LeafSystem):
             return None
         return tuple(
             arm_base(
-                p_ClT=self._eval(context, f"{a}_p_ClT"),
+                p_ClT=p,
                 R_ClB=self._eval(context, f"{a}_R_ClB"),
                 p_BT=self._eval(context, f"{a}_p_BT"),
             )
-            for a in self._arms
+            for a, p in zip(self._arms, p_ClT, strict=True)
         )
 
     # -- outputs -----------------------------------------------------------

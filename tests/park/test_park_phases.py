@@ -183,6 +183,14 @@ def test_a_turn_is_followed_by_a_lift_and_a_new_plan():
     ]
 
 
+def _segments(state):
+    """Each arm's segment: its length and its minimum-jerk peak speed
+    (1.875 x distance / time)."""
+    for arm in state.arms:
+        distance = float(np.linalg.norm(arm.p1 - arm.p0))
+        yield distance, 1.875 * distance / arm.T
+
+
 def test_the_move_over_after_a_lift_keeps_to_the_approach_speed():
     """After a turn the arms lift and move over to the push's contact
     points: that segment takes the approach speed's time (1.875 x
@@ -200,10 +208,8 @@ def test_the_move_over_after_a_lift_keeps_to_the_approach_speed():
         pose=(0.625, 0.021, 117.1),  # the box does not turn: a stall
         until=lambda s: s.phase == Phase.ABOVE and s.moves == 2,
     )
-    for arm in state.arms:
-        distance = float(np.linalg.norm(arm.p1 - arm.p0))
+    for distance, peak in _segments(state):
         assert distance > 0.1  # over to another face
-        peak = 1.875 * distance / arm.T
         assert peak == pytest.approx(config.approach_speed, rel=1e-9)
     state, _ = _run(
         bench,
@@ -211,10 +217,8 @@ def test_the_move_over_after_a_lift_keeps_to_the_approach_speed():
         state=state,
         until=lambda s: s.phase == Phase.DOWN,
     )
-    for arm in state.arms:
-        distance = float(np.linalg.norm(arm.p1 - arm.p0))
+    for distance, peak in _segments(state):
         assert distance == pytest.approx(bench.setup.transit_height, rel=0.05)
-        peak = 1.875 * distance / arm.T
         assert peak == pytest.approx(config.approach_speed, rel=1e-9)
     state, _ = _run(
         bench,

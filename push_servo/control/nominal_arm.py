@@ -15,6 +15,7 @@ come in one order for both.
 """
 
 import dataclasses as dc
+from collections.abc import Sequence
 
 import numpy as np
 from pydrake.math import RotationMatrix
@@ -48,6 +49,11 @@ class NominalArm:
     theta_hat0: np.ndarray
     q_nominal: np.ndarray
     R_ClB_guess: np.ndarray
+    tool_axis_B: np.ndarray = dc.field(
+        default_factory=lambda: np.array([0.0, 0.0, -1.0])
+    )
+    """The direction the servo holds the tool axis in (the arm's base
+    frame; ``tool_axis``)."""
 
 
 @dc.dataclass
@@ -77,17 +83,56 @@ def true_R_ClB(*, head: StereoHeadConfig, arm: ArmConfig) -> RotationMatrix:
     return X_WL.rotation().inverse() @ X_WB.rotation()
 
 
+TOOL_LEAN_DEG = 10.0
+"""How far each tool leans from the vertical, its wrist away from the other
+arms (``tool_axis``). With the tools vertical, two fingertips 0.20 m apart
+on one face (the pushing points of a 0.30 m face) put the arms' forearms
+into each other: the nominal tool-down IK's postures at fingertip height
+0.05 m, 0.45-0.60 m out, the face at 0-30 deg, give a clearance between
+the arms of -0.4 to -1.7 cm (-5 cm at 0.16 m apart); leaned by 10 deg,
++9.4 to +11 cm (+4 to +7 cm at 0.16 m). Wide seeds 1009, 1014 and 1018
+met arm on arm so (link 5 on link 5 or 6, 0.5-2.3 kN). The fingertip then
+stands 0.075 sin 10 deg = 1.3 cm towards the other arm from its marker
+(and 1 mm higher), which the planner does not correct."""
+
+
+def tool_axis(*, arm: ArmConfig, others: Sequence[ArmConfig]) -> np.ndarray:
+    """The tool axis (unit, wrist to fingertip, in ``arm``'s base frame)
+    the servo holds: straight down, leaned by ``TOOL_LEAN_DEG`` towards
+    the mean of the other arms' bases on the table, so that the wrist
+    stands away from them. Straight down without other arms. The arms'
+    placement on the table is the robot cell's own layout, not the
+    camera's calibration."""
+    down = np.array([0.0, 0.0, -1.0])
+    if not others:
+        return down
+    X_WB = X_WBase(xy_yaw=arm.base_xy_yaw)
+    p_W = np.mean(
+        [X_WBase(xy_yaw=other.base_xy_yaw).translation() for other in others],
+        axis=0,
+    )
+    towards = X_WB.inverse() @ p_W
+    towards[2] = 0.0
+    norm = np.linalg.norm(towards)
+    if norm < 1e-9:
+        return down
+    lean = np.radians(TOOL_LEAN_DEG)
+    return np.cos(lean) * down + np.sin(lean) * towards / norm
+
+
 def make_nominal_arm(
     *,
     arm: ArmConfig,
     head: StereoHeadConfig,
     config: ControllerConfig,
     rng: np.random.Generator,
+    others: Sequence[ArmConfig] = (),
 ) -> NominalArm:
     """The arm's nominal model: its own kinematics (``MakeArmControlPlant``),
     inertial parameters off by ``config.inertia_error`` and the rotation
     prior ``config.rotation_prior_error_deg`` off (draws: inertia, then
-    rotation)."""
+    rotation), and the tool axis its servo holds (``tool_axis``, leaned
+    away from ``others``)."""
     plant = MakeArmControlPlant(arm_config=arm)
     theta = true_parameters(
         plant=plant,
@@ -111,6 +156,7 @@ def make_nominal_arm(
         theta_hat0=theta_hat0,
         q_nominal=np.asarray(arm.q0, float),
         R_ClB_guess=R_ClB_guess.matrix(),
+        tool_axis_B=tool_axis(arm=arm, others=list(others)),
     )
 
 
@@ -123,7 +169,13 @@ def make_nominal_servo(
     config = scenario.controller
     rig = nominal_rig(config=head, error=config.rig_error, rng=rng)
     arms = [
-        make_nominal_arm(arm=arm, head=head, config=config, rng=rng)
+        make_nominal_arm(
+            arm=arm,
+            head=head,
+            config=config,
+            rng=rng,
+            others=[other for other in scenario.arms if other is not arm],
+        )
         for arm in scenario.arms
     ]
     left, _ = camera_configs(config=head)

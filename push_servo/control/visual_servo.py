@@ -131,6 +131,7 @@ def AddVisualServo(
             gains=gains,
             theta_hat_initial=arm.theta_hat0,
             q_nominal=arm.q_nominal,
+            z_des_W=arm.tool_axis_B,
         )
     )
     controller.set_name(f"{n}_adaptive_controller")

@@ -1,0 +1,135 @@
+"""The tools lean away from each other (``nominal_arm.tool_axis``).
+
+Two fingertips on one face of a small box put the arms' forearms into each
+other when both tools stand vertical. These tests check the axis the servo
+is given and, on the scene's collision geometry, that the lean is what
+keeps the arms apart.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import Solve
+from pydrake.systems.framework import DiagramBuilder
+
+from push_servo.control.nominal_arm import (
+    TOOL_LEAN_DEG,
+    make_nominal_servo,
+    tool_axis,
+)
+from push_servo.scene.arm_ik import Q_SEED
+from push_servo.scene.builder import AddScene, MakeArmControlPlant, X_WBase
+from push_servo.scene.scenario import Scenario
+
+
+def test_each_tool_leans_towards_the_other_arm():
+    arms = Scenario().arms
+    for arm, other in ((arms[0], arms[1]), (arms[1], arms[0])):
+        dut = tool_axis(arm=arm, others=[other])
+        assert np.linalg.norm(dut) == pytest.approx(1.0, abs=1e-12)
+        down = math.degrees(math.acos(-dut[2]))
+        assert down == pytest.approx(TOOL_LEAN_DEG, abs=1e-9)
+        # The horizontal part points at the other arm's base.
+        X_WB = X_WBase(xy_yaw=arm.base_xy_yaw)
+        p_BO = X_WB.inverse() @ X_WBase(xy_yaw=other.base_xy_yaw).translation()
+        towards = p_BO[:2] / np.linalg.norm(p_BO[:2])
+        np.testing.assert_allclose(
+            dut[:2] / np.linalg.norm(dut[:2]), towards, atol=1e-12
+        )
+    np.testing.assert_array_equal(
+        tool_axis(arm=arms[0], others=[]), [0.0, 0.0, -1.0]
+    )
+
+
+def test_the_servos_are_given_the_leaned_axes():
+    scenario = Scenario()
+    nominal = make_nominal_servo(
+        scenario=scenario, rng=np.random.default_rng(0)
+    )
+    for arm, config in zip(nominal.arms, scenario.arms, strict=True):
+        others = [a for a in scenario.arms if a is not config]
+        np.testing.assert_array_equal(
+            arm.tool_axis_B, tool_axis(arm=config, others=others)
+        )
+
+
+def _fingertip_ik(*, plant, p_BF, axis_B):
+    """Joint positions with the fingertip at ``p_BF`` and the tool axis
+    within 1 deg of ``axis_B`` (the arm's base frame)."""
+    tip = plant.GetFrameByName("fingertip")
+    ik = InverseKinematics(plant, with_joint_limits=True)
+    ik.AddPositionConstraint(
+        tip, [0, 0, 0], plant.world_frame(), p_BF - 1e-4, p_BF + 1e-4
+    )
+    ik.AddAngleBetweenVectorsConstraint(
+        plant.GetFrameByName("tool_body"),
+        [0, 0, 1],
+        plant.world_frame(),
+        axis_B,
+        0.0,
+        math.radians(1.0),
+    )
+    seed = Q_SEED.copy()
+    seed[0] = math.atan2(p_BF[1], p_BF[0])
+    ik.get_mutable_prog().AddQuadraticErrorCost(0.01 * np.eye(7), seed, ik.q())
+    ik.get_mutable_prog().SetInitialGuess(ik.q(), seed)
+    result = Solve(ik.prog())
+    assert result.is_success()
+    return result.GetSolution(ik.q())
+
+
+@pytest.mark.parametrize("separation", [0.16, 0.20])
+def test_the_lean_keeps_two_pushers_on_one_face_apart(separation):
+    """Both fingertips 5 cm above the table, ``separation`` apart on a face
+    0.5 m out: with the tools vertical the arms' collision shapes overlap;
+    with the servo's axes they stand at least 4 cm apart."""
+    scenario = Scenario()
+    builder = DiagramBuilder()
+    scene = AddScene(builder=builder, scenario=scenario)
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant = scene.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    inspector = scene.scene_graph.model_inspector()
+    sides = [{arm.iiwa, arm.tool} for arm in scene.arms]
+
+    def side(geometry_id):
+        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
+        instance = body.model_instance()
+        return 0 if instance in sides[0] else 1 if instance in sides[1] else 2
+
+    def clearance():
+        query = plant.get_geometry_query_input_port().Eval(plant_context)
+        return min(
+            pair.distance
+            for pair in query.ComputeSignedDistancePairwiseClosestPoints(0.5)
+            if {side(pair.id_A), side(pair.id_B)} == {0, 1}
+        )
+
+    configs = scenario.arms
+    plants = [MakeArmControlPlant(arm_config=a) for a in configs]
+    points = [
+        np.array([0.5, y, 0.05]) for y in (separation / 2, -separation / 2)
+    ]
+    found = {}
+    for name, axes in (
+        ("vertical", [np.array([0.0, 0.0, -1.0])] * 2),
+        (
+            "leaned",
+            [
+                tool_axis(arm=configs[0], others=[configs[1]]),
+                tool_axis(arm=configs[1], others=[configs[0]]),
+            ],
+        ),
+    ):
+        for k, arm in enumerate(scene.arms):
+            X_WB = X_WBase(xy_yaw=configs[k].base_xy_yaw)
+            q = _fingertip_ik(
+                plant=plants[k], p_BF=X_WB.inverse() @ points[k], axis_B=axes[k]
+            )
+            plant.SetPositions(plant_context, arm.iiwa, q)
+        found[name] = clearance()
+    assert found["vertical"] < 0.0
+    assert found["leaned"] > 0.04

@@ -7,7 +7,8 @@ needed: ``H`` is measured). Four static cyan discs on the table
 (``models/fiducials``) give ``H`` from the target image to the current
 image (``transfer_homography``); the target corners mapped by ``H`` are the
 goal as the camera sees it now, and P1's image law keeps parking the box at
-its true goal.
+its true goal. A move of the head is no zoom: the discs then give the
+table plane's homography, which carries the goal to within its parallax.
 
 ``detect_fiducials`` finds the discs (HSV band, connected components,
 centroids) and orders them by angle about their mean, which a zoom keeps.
@@ -57,15 +58,21 @@ def order_fiducials(*, points: np.ndarray) -> np.ndarray:
     return points[np.argsort(np.arctan2(d[:, 1], d[:, 0]))]
 
 
-def transfer_homography(*, target: np.ndarray, current: np.ndarray):
-    """The 3x3 map of target-image points to the current image, fitted to
-    the ordered fiducials.
+ZOOM_FIT_PX = 1.5
+"""The largest residual (px) of the zoom model on the fiducials that is
+still a zoom (detection noise is a few tenths of a pixel). Beyond it the
+view changed otherwise (the head moved) and ``transfer_homography`` takes
+the table plane's homography."""
+
+
+def zoom_transfer(*, target: np.ndarray, current: np.ndarray):
+    """The zoom model's fit of target-image fiducials to the current image:
+    ``(H, residual)``, the 3x3 map and its largest residual (px).
 
     A zoom of a camera with square pixels scales the image about the
     principal point, ``u' = s u + t``: three unknowns, fitted by least
     squares (four fiducials near one edge of the image would leave a
     general homography ill-conditioned where the box is).
-    ``cv2.findHomography`` on the same points is the test's reference.
     """
     target = np.asarray(target, float)
     current = np.asarray(current, float)
@@ -73,8 +80,44 @@ def transfer_homography(*, target: np.ndarray, current: np.ndarray):
     A = np.zeros((2 * n, 3))
     A[0::2, 0], A[0::2, 1] = target[:, 0], 1.0
     A[1::2, 0], A[1::2, 2] = target[:, 1], 1.0
-    s, tu, tv = np.linalg.lstsq(A, current.reshape(-1), rcond=None)[0]
-    return np.array([[s, 0.0, tu], [0.0, s, tv], [0.0, 0.0, 1.0]])
+    b = current.reshape(-1)
+    x = np.linalg.lstsq(A, b, rcond=None)[0]
+    s, tu, tv = x
+    residual = float(np.linalg.norm((A @ x - b).reshape(-1, 2), axis=1).max())
+    H = np.array([[s, 0.0, tu], [0.0, s, tv], [0.0, 0.0, 1.0]])
+    return H, residual
+
+
+def transfer_homography(*, target: np.ndarray, current: np.ndarray):
+    """The 3x3 map of target-image points to the current image, fitted to
+    the ordered fiducials: the zoom model (``zoom_transfer``) when it
+    explains them to ``ZOOM_FIT_PX``, else the homography of the table
+    plane that carries them (``cv2.findHomography``; a move of the head
+    turns and tilts the image, which no zoom does). The plane's map is
+    exact for a turn of the head and for points on the table; points above
+    it (the box top) are off by their parallax, about f t h / z^2 for a
+    shift t of the head, a height h and a depth z (1.2 px for 3 cm, 0.15 m
+    and 1.5 m at f = 600 px).
+    """
+    current = np.asarray(current, float)
+    # Ordered by angle about their mean, the discs keep their cyclic order
+    # through a zoom or a move, but a turn of the image can move the first
+    # one: the shift the zoom model explains best pairs them.
+    H, residual, current = min(
+        (
+            (*zoom_transfer(target=target, current=shifted), shifted)
+            for shifted in (
+                np.roll(current, k, axis=0) for k in range(len(current))
+            )
+        ),
+        key=lambda fit: fit[1],
+    )
+    if residual <= ZOOM_FIT_PX:
+        return H
+    plane, _ = cv2.findHomography(np.asarray(target, float), current, 0)
+    if plane is None or not np.all(np.isfinite(plane)):
+        return H
+    return plane / plane[2, 2]
 
 
 class TargetTransfer(LeafSystem):

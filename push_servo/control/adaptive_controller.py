@@ -69,6 +69,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
         - X_sd
         - Xdot_sd
         - J_img
+        - z_des_W (optional)
         output_ports:
         - tau
 
@@ -77,9 +78,11 @@ class AdaptiveVisualTorqueController(LeafSystem):
     valid), ``X_sd`` (3, desired visual position [px]), ``Xdot_sd`` (3,
     desired visual velocity [px/s]), ``J_img`` (9, the 3 x 3 image Jacobian
     estimate, row-major [px/m], mapping world-frame tool velocity to visual
-    velocity, P2 eq. 12). Output: ``tau`` (n, joint torques in the order of
-    the model instance's actuation input port, saturated to the effort
-    limits), held between ticks.
+    velocity, P2 eq. 12), ``z_des_W`` (3, optional: the direction the
+    null space holds the tool axis in, world; unconnected, the
+    constructor's ``z_des_W``). Output: ``tau`` (n, joint torques in the
+    order of the model instance's actuation input port, saturated to the
+    effort limits), held between ticks.
 
     Discrete state groups: 0 is theta_hat (``get_theta_hat``), 1 holds the
     sliding integrals and the other tracking memory (``TrackingState``,
@@ -217,6 +220,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
         self._X_sd = self.DeclareVectorInputPort("X_sd", 3)
         self._Xdot_sd = self.DeclareVectorInputPort("Xdot_sd", 3)
         self._J_img = self.DeclareVectorInputPort("J_img", 9)
+        self._z_des_in = self.DeclareVectorInputPort("z_des_W", 3)
         self.DeclareStateOutputPort("tau", self._tau_index)
 
         self.DeclarePeriodicDiscreteUpdateEvent(
@@ -297,6 +301,14 @@ class AdaptiveVisualTorqueController(LeafSystem):
         return self._J_img_inv
 
     # -- events ------------------------------------------------------------
+
+    def _axis(self, context) -> np.ndarray:
+        """The tool axis to hold: the ``z_des_W`` input if connected (made
+        a unit vector), else the constructor's."""
+        if not self._z_des_in.HasValue(context):
+            return self._z_des_W
+        z = self._z_des_in.Eval(context)
+        return z / np.linalg.norm(z)
 
     def _initialize(self, context, discrete_state):
         x = self._arm_state.Eval(context)
@@ -420,7 +432,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
                     self._J_img_inverse(J_img) @ Xdot_sr, g.max_task_speed
                 ),
                 gains=g,
-                z_des_W=self._z_des_W,
+                z_des_W=self._axis(context),
             )
             if s.have_prev:
                 qddot_r = (qdot_r - s.qdot_r_prev) / h

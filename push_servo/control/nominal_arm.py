@@ -52,8 +52,9 @@ class NominalArm:
     tool_axis_B: np.ndarray = dc.field(
         default_factory=lambda: np.array([0.0, 0.0, -1.0])
     )
-    """The direction the servo holds the tool axis in (the arm's base
-    frame; ``tool_axis``)."""
+    """The tool axis fully leaned (the arm's base frame; ``tool_axis``),
+    which ``control.tool_lean`` leans the tool to when the markers are
+    near."""
 
 
 @dc.dataclass
@@ -91,14 +92,15 @@ into each other: the nominal tool-down IK's postures at fingertip height
 0.05 m, 0.45-0.60 m out, the face at 0-30 deg, give a clearance between
 the arms of -0.4 to -1.7 cm (-5 cm at 0.16 m apart); leaned by 10 deg,
 +9.4 to +11 cm (+4 to +7 cm at 0.16 m). Wide seeds 1009, 1014 and 1018
-met arm on arm so (link 5 on link 5 or 6, 0.5-2.3 kN). The fingertip then
-stands 0.075 sin 10 deg = 1.3 cm towards the other arm from its marker
-(and 1 mm higher), which the planner does not correct."""
+met arm on arm so (link 5 on link 5 or 6, 0.5-2.3 kN). The lean is taken
+only while the markers are near (``control.tool_lean``). The fingertip
+then stands 0.075 sin 10 deg = 1.3 cm towards the other arm from its
+marker (and 1 mm higher), which the planner does not correct."""
 
 
 def tool_axis(*, arm: ArmConfig, others: Sequence[ArmConfig]) -> np.ndarray:
     """The tool axis (unit, wrist to fingertip, in ``arm``'s base frame)
-    the servo holds: straight down, leaned by ``TOOL_LEAN_DEG`` towards
+    fully leaned: straight down, leaned by ``TOOL_LEAN_DEG`` towards
     the mean of the other arms' bases on the table, so that the wrist
     stands away from them. Straight down without other arms. The arms'
     placement on the table is the robot cell's own layout, not the

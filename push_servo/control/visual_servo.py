@@ -41,7 +41,9 @@ class VisualServo:
     (1) of the marker in each image (``side`` in ``SIDES``); every port of
     ``state`` to the arm's (q, qdot); ``X_sd`` (3, px) and ``Xdot_sd`` (3,
     px/s), the desired visual trajectory; ``enable`` (1; None unless asked
-    for), which gates the servo with the stereo ``valid``. Outputs:
+    for), which gates the servo with the stereo ``valid``; ``z_des``
+    (3, optional), the tool axis to hold in the arm's base frame (vertical
+    unconnected; ``control.tool_lean``). Outputs:
     ``marker_valid`` (the tool point is known: a stereo, a monocular or
     a blind fix), ``marker_seen`` (an image sees it), ``left_pixel`` (the
     marker in the left image, seen or projected), ``p_ClT``, ``X_s``,
@@ -57,6 +59,7 @@ class VisualServo:
     X_sd: InputPort
     Xdot_sd: InputPort
     enable: InputPort | None
+    z_des: InputPort
     marker_valid: OutputPort
     marker_seen: OutputPort
     left_pixel: OutputPort
@@ -131,7 +134,6 @@ def AddVisualServo(
             gains=gains,
             theta_hat_initial=arm.theta_hat0,
             q_nominal=arm.q_nominal,
-            z_des_W=arm.tool_axis_B,
         )
     )
     controller.set_name(f"{n}_adaptive_controller")
@@ -155,6 +157,7 @@ def AddVisualServo(
         X_sd=controller.GetInputPort("X_sd"),
         Xdot_sd=controller.GetInputPort("Xdot_sd"),
         enable=enable,
+        z_des=controller.GetInputPort("z_des_W"),
         marker_valid=stereo.GetOutputPort("valid"),
         marker_seen=stereo.GetOutputPort("seen"),
         left_pixel=stereo.GetOutputPort("left_pixel_estimate"),

@@ -32,6 +32,7 @@ from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.config_io import ConfigError
 from push_servo.control.nominal_arm import NominalServo
+from push_servo.control.tool_lean import ToolLean
 from push_servo.control.visual_servo import SIDES, AddVisualServo
 from push_servo.park.phases import (
     MOVES,
@@ -382,9 +383,20 @@ def BuildParkController(
         supervisor.GetOutputPort("plan"), allocation.GetInputPort("plan")
     )
 
+    lean = None
+    if len(nominal.arms) == 2:
+        lean = builder.AddSystem(
+            ToolLean(
+                arms=tuple(a.name for a in nominal.arms),
+                full_axes=[a.tool_axis_B for a in nominal.arms],
+            )
+        )
     for arm in nominal.arms:
         n = arm.name
         servo = AddVisualServo(builder, arm=arm, nominal=nominal)
+        if lean is not None:
+            builder.Connect(servo.p_ClT, lean.GetInputPort(f"{n}_p_ClT"))
+            builder.Connect(lean.GetOutputPort(f"{n}_z_des"), servo.z_des)
         for side in SIDES:
             builder.Connect(
                 feature[f"{side}_{n}_marker_valid"], servo.pixel_valid[side]

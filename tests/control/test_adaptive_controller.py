@@ -49,6 +49,7 @@ def test_ports(dut):
         "X_sd": 3,
         "Xdot_sd": 3,
         "J_img": 9,
+        "z_des_W": 3,
     }
     assert dut.num_input_ports() == len(sizes)
     for name, size in sizes.items():
@@ -381,3 +382,34 @@ def test_visual_state_estimate():
         J_s_qdot=Js_qdot, frame_interval=0.002, period=0.002, rate=7.5,
     )  # fmt: skip
     np.testing.assert_allclose(b_fast, bias + 7.5 * (X_s - X_pred))
+
+
+def test_the_z_des_input_replaces_the_constructors_axis(iiwa):
+    """A tick with the ``z_des_W`` input fixed to an axis gives the torque
+    of a controller built with that axis, and not the vertical one's."""
+    plant, instance = iiwa
+    axis = np.array([0.0, -np.sin(0.3), -np.cos(0.3)])
+    built = AdaptiveVisualTorqueController(
+        plant=plant, model_instance=instance, z_des_W=axis
+    )
+    torques = {}
+    for name, system, fixed in (
+        ("built", built, None),
+        ("input", AdaptiveVisualTorqueController(
+            plant=plant, model_instance=instance), axis),
+        ("vertical", AdaptiveVisualTorqueController(
+            plant=plant, model_instance=instance), None),
+    ):  # fmt: skip
+        context = system.CreateDefaultContext()
+        _fix_inputs(
+            system, context, q=Q0, v=np.zeros(7), X_s=[300.0, 200.0, 250.0],
+            valid=1, X_sd=[310.0, 195.0, 240.0], Xdot_sd=[0.0, 0.0, 0.0],
+        )  # fmt: skip
+        if fixed is not None:
+            system.GetInputPort("z_des_W").FixValue(context, 2.0 * fixed)
+        system.ExecuteInitializationEvents(context)
+        for _ in range(3):
+            _tick(system, context)
+        torques[name] = np.array(system.GetOutputPort("tau").Eval(context))
+    np.testing.assert_array_equal(torques["input"], torques["built"])
+    assert np.abs(torques["vertical"] - torques["built"]).max() > 1e-3

@@ -1,4 +1,5 @@
-"""The tools lean away from each other (``nominal_arm.tool_axis``).
+"""The tools lean away from each other (``nominal_arm.tool_axis``,
+``control.tool_lean``).
 
 Two fingertips on one face of a small box put the arms' forearms into each
 other when both tools stand vertical. These tests check the axis the servo
@@ -19,9 +20,16 @@ from push_servo.control.nominal_arm import (
     make_nominal_servo,
     tool_axis,
 )
+from push_servo.control.tool_lean import (
+    FAR,
+    NEAR,
+    ToolLean,
+    lean_factor,
+    leaned_axis,
+)
 from push_servo.scene.arm_ik import Q_SEED
 from push_servo.scene.builder import AddScene, MakeArmControlPlant, X_WBase
-from push_servo.scene.scenario import Scenario
+from push_servo.scene.scenario import Scenario, load_scenario
 
 
 def test_each_tool_leans_towards_the_other_arm():
@@ -133,3 +141,55 @@ def test_the_lean_keeps_two_pushers_on_one_face_apart(separation):
         found[name] = clearance()
     assert found["vertical"] < 0.0
     assert found["leaned"] > 0.04
+
+
+def test_the_lean_follows_the_markers_distance():
+    assert lean_factor(distance=0.2) == 1.0
+    assert lean_factor(distance=NEAR) == 1.0
+    assert lean_factor(distance=FAR) == 0.0
+    assert lean_factor(distance=0.8) == 0.0
+    assert lean_factor(distance=0.5 * (NEAR + FAR)) == pytest.approx(0.5)
+    assert lean_factor(distance=math.nan) == 0.0
+    full = tool_axis(arm=Scenario().arms[0], others=[Scenario().arms[1]])
+    np.testing.assert_allclose(
+        leaned_axis(full_axis=full, factor=1.0), full, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        leaned_axis(full_axis=full, factor=0.0), [0, 0, -1], atol=1e-12
+    )
+    half = leaned_axis(full_axis=full, factor=0.5)
+    assert math.degrees(math.acos(-half[2])) == pytest.approx(
+        TOOL_LEAN_DEG / 2, abs=1e-9
+    )
+
+
+@pytest.mark.parametrize("distance, leaned", [(0.2, True), (0.8, False)])
+def test_tool_lean_system(distance, leaned):
+    scenario = Scenario()
+    arms = tuple(a.name for a in scenario.arms)
+    full = [
+        tool_axis(arm=scenario.arms[0], others=[scenario.arms[1]]),
+        tool_axis(arm=scenario.arms[1], others=[scenario.arms[0]]),
+    ]
+    dut = ToolLean(arms=arms, full_axes=full)
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort(f"{arms[0]}_p_ClT").FixValue(context, [0.1, 0.0, 2.0])
+    dut.GetInputPort(f"{arms[1]}_p_ClT").FixValue(
+        context, [0.1 + distance, 0.0, 2.0]
+    )
+    for arm, axis in zip(arms, full, strict=True):
+        z = dut.GetOutputPort(f"{arm}_z_des").Eval(context)
+        expected = axis if leaned else [0.0, 0.0, -1.0]
+        np.testing.assert_allclose(z, expected, atol=1e-12)
+
+
+def test_the_park_controller_connects_the_lean():
+    from push_servo.park.diagram import BuildParkDiagram
+
+    built = BuildParkDiagram(
+        scenario=load_scenario(overrides=["perception.mode=projected"])
+    )
+    dot = built.diagram.GetGraphvizString(max_depth=3)
+    assert "tool_lean" in dot
+    for arm in Scenario().arms:
+        assert f"{arm.name}_z_des" in dot

@@ -40,7 +40,8 @@ from push_servo.park.phases import (
 )
 from push_servo.park.planner import Refused, plan
 from push_servo.park.reach import reach_test
-from push_servo.park.top_plane import Plane, fit_top_plane
+from push_servo.park.still_box import still_plane
+from push_servo.park.top_plane import Plane
 from push_servo.pushing.plan import refused_plan
 from push_servo.pushing.polar_state import (
     apply_homography,
@@ -102,11 +103,7 @@ def wait_step(
     ):
         state.outcome = Outcome.PARKED  # Parked by the last move.
         return state, Phase.DONE
-    plane, _ = fit_top_plane(
-        rig=models.rig,
-        corners_left=frame.corners_left,
-        corners_right=frame.corners_right,
-    )
+    plane = still_plane(rig=models.rig, frame=frame, state=state)
     inputs = dict(
         corners=frame.corners_left,
         H_IO=frame.H_IO,

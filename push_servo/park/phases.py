@@ -203,6 +203,10 @@ class SupervisorState:
     (or out of the box's view) must plan again; ``regaining`` while the
     arms go back to where the box was seen from (``park.view``).
 
+    The still box (``park.still_box``): ``still_left`` and
+    ``still_right``, the mean of the box's corners in each image over the
+    last ``still_count`` frames it stood still (0: none yet).
+
     Watchdogs: ``outcome`` once the episode has ended; ``lost_time``, the
     time since the features were last all seen; ``unseen_time``, since
     both markers were last seen in an image (not only predicted);
@@ -265,6 +269,9 @@ class SupervisorState:
     seen_transfer: np.ndarray = _vector((3, 3))
     seen_zoom: float = _scalar()
     box_seen_last: bool = _scalar(bool, False)
+    still_left: np.ndarray = _vector((4, 2))
+    still_right: np.ndarray = _vector((4, 2))
+    still_count: int = _scalar(int)
     camera_moves: int = _scalar(int)
     replan: bool = _scalar(bool, False)
     regaining: bool = _scalar(bool, False)

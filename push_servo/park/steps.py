@@ -37,6 +37,7 @@ from push_servo.park.phases import (
     SupervisorState,
 )
 from push_servo.park.push_phase import push_step
+from push_servo.park.still_box import refit_plane, track_still_box
 from push_servo.park.top_plane import plane_after_zoom, zoom_depth_scale
 from push_servo.park.turn_phase import turn_step
 from push_servo.park.view import regain_view
@@ -157,6 +158,8 @@ def advance(
         moved = follow_camera_move(seen, state, setup)
         if moved is not None:
             return dc.replace(state, phase=moved)
+        track_still_box(seen, state)
+        refit_plane(seen, state, rig=setup.models.rig)
         state, phase = STEPS[phase](frame, state, setup)
         if phase != state.phase and phase not in TRANSITIONS[state.phase]:
             raise RuntimeError(

@@ -3,7 +3,7 @@ episode ends within seconds, named, instead of sitting in DOWN."""
 
 import dataclasses as dc
 
-import push_servo.park.approach as approach
+import push_servo.park.still_box as still_box
 from push_servo.park.episode import run_park_episode
 from push_servo.park.phases import OUTCOME_TEXT, Outcome
 from push_servo.scene.scenario import load_scenario
@@ -12,14 +12,14 @@ LOWER_M = 0.12  # the markers' targets 12 cm low: the tips hit the table
 
 
 def test_an_approach_into_the_table_ends_blocked(monkeypatch):
-    fit = approach.fit_top_plane
+    fit = still_box.fit_top_plane
 
     def misplaced(**kwargs):
         plane, corners = fit(**kwargs)
         # n . p = d, n towards the camera: lower the plane by LOWER_M.
         return dc.replace(plane, d=plane.d - LOWER_M), corners
 
-    monkeypatch.setattr(approach, "fit_top_plane", misplaced)
+    monkeypatch.setattr(still_box, "fit_top_plane", misplaced)
     scenario = load_scenario(overrides=["park.max_time=30"])
     report = run_park_episode(scenario=scenario, stream=None).report
     config = scenario.park

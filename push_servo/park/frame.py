@@ -72,6 +72,23 @@ class Frame:
         """The image scale of the target transfer (1 without one)."""
         return transfer_zoom(self.transfer)
 
+    @property
+    def zoom_only(self) -> bool:
+        """Whether the target transfer is a zoom's (scale and shift; no
+        transfer counts as one): after a move of the head it is the table
+        plane's homography, whose scale is no zoom to follow."""
+        H = self.transfer
+        if H is None:
+            return True
+        H = np.asarray(H, float)
+        return bool(
+            H[0, 1] == 0.0
+            and H[1, 0] == 0.0
+            and H[2, 0] == 0.0
+            and H[2, 1] == 0.0
+            and H[0, 0] == H[1, 1]
+        )
+
     def heading(self) -> float:
         """The image heading of the box's motion axis ``y`` (rad,
         counter-clockwise seen from above, as ``omega``)."""

@@ -69,7 +69,10 @@ def follow_zoom(state: SupervisorState, *, zoom: float) -> None:
     nominal reconstruction of the same table changes with the zoom
     (``top_plane.zoom_depth_scale``), so that they stay where they were on
     the table; ``k`` is the change of the target transfer's scale since
-    the plane was fitted.
+    the plane was fitted. ``advance`` calls it only while the transfer is
+    a zoom's (``Frame.zoom_only``): after a move of the head it is the
+    table plane's homography, whose scale is not a zoom (a zoom after a
+    head move is then not followed).
     """
     if state.plane_scale <= 0.0:
         return  # No plan (nor plane) yet.
@@ -132,7 +135,7 @@ def advance(
     state.t_last = frame.t
     state.enabled = ok
     phase = state.phase
-    if phase != Phase.WAIT:
+    if phase != Phase.WAIT and frame.zoom_only:
         follow_zoom(state, zoom=frame.zoom)
     first = state.moves == 0
     never_seen = phase == Phase.WAIT and first

@@ -11,10 +11,10 @@ down; the fingertip's underside is 3.9 cm above the table under that
 n frames' corners takes the noise down by sqrt(n): 1.2 cm (95 %) for 12
 frames, 0.8 cm for 25.
 
-``track_still_box`` keeps that mean (at most ``MAX_FRAMES``, a running
-mean after that) while every corner stays within ``STILL_PX`` of it in
-both images, and starts again from the frame when one does not (the box
-pushed, turned or knocked, the camera moved or zoomed). The plan fits the
+``track_still_box`` keeps that mean (``perception.still_mean``) while
+every corner stays within its ``STILL_PX`` of it in both images, and
+starts again from the frame when one does not (the box pushed, turned or
+knocked, the camera moved or zoomed). The plan fits the
 plane to the mean, and while the arms move round the box (LIFT, ABOVE,
 DOWN: nothing touches it) the plane is fitted again each frame, so that
 each approach segment starts from the mean of all the frames so far
@@ -26,12 +26,8 @@ import numpy as np
 from push_servo.park.frame import Frame
 from push_servo.park.phases import Phase, SupervisorState
 from push_servo.park.top_plane import Plane, fit_top_plane
+from push_servo.perception.still_mean import still_mean
 
-STILL_PX = 2.0
-"""A corner farther than this (px) from its mean: the box moved (0.3 px of
-noise in each of two frames puts a corner 2 px off once in 65 000)."""
-MAX_FRAMES = 25
-"""The mean's length (frames; 1 s at 25 Hz)."""
 REFIT_PHASES = (Phase.LIFT, Phase.ABOVE, Phase.DOWN)
 """The phases in which the plane follows the mean."""
 
@@ -41,21 +37,18 @@ def track_still_box(frame: Frame, state: SupervisorState) -> None:
     show the box (module note)."""
     if not frame.stereo_box_ok:
         return
-    left = np.asarray(frame.corners_left, float).reshape(4, 2)
-    right = np.asarray(frame.corners_right, float).reshape(4, 2)
-    n = int(state.still_count)
-    if n > 0 and not (
-        _within(left, state.still_left) and _within(right, state.still_right)
-    ):
-        n = 0
-    if n == 0:
-        state.still_left, state.still_right = left.copy(), right.copy()
-        state.still_count = 1
-        return
-    k = min(n, MAX_FRAMES - 1)
-    state.still_left = (k * state.still_left + left) / (k + 1)
-    state.still_right = (k * state.still_right + right) / (k + 1)
-    state.still_count = min(n + 1, MAX_FRAMES)
+    points = np.vstack(
+        [
+            np.asarray(frame.corners_left, float).reshape(4, 2),
+            np.asarray(frame.corners_right, float).reshape(4, 2),
+        ]
+    )
+    mean, state.still_count = still_mean(
+        current=points,
+        mean=np.vstack([state.still_left, state.still_right]),
+        count=int(state.still_count),
+    )
+    state.still_left, state.still_right = mean[:4], mean[4:]
 
 
 def still_plane(*, rig, frame: Frame, state: SupervisorState) -> Plane:
@@ -82,7 +75,3 @@ def refit_plane(frame: Frame, state: SupervisorState, *, rig) -> None:
     plane = still_plane(rig=rig, frame=frame, state=state)
     state.plane_n, state.plane_d = plane.n, plane.d
     state.plane_scale = frame.zoom
-
-
-def _within(now: np.ndarray, mean: np.ndarray) -> bool:
-    return bool(np.all(np.linalg.norm(now - mean, axis=1) <= STILL_PX))

@@ -21,6 +21,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.perception.sampling import image_rgb
+from push_servo.perception.still_mean import still_mean
 
 FIDUCIAL_HUE = (80, 100)
 """OpenCV hue band of the cyan discs (hue 90); the box's yellow (25) and
@@ -141,7 +142,13 @@ class TargetTransfer(LeafSystem):
     pixel to the current image; the identity until the fiducials are seen,
     and the last measurement while they are hidden. Updated once per frame
     (``period``, ``offset``), like the feature systems; the one fit for
-    both inputs is :func:`transfer_homography`.
+    both inputs is :func:`transfer_homography`, on the fiducials' mean over
+    the frames they have stood still (``perception.still_mean``). Four
+    fiducials fix a general homography exactly, so their pixel noise goes
+    straight into it: with 0.3 px of noise the scale of the table plane's
+    map after a head move jittered by 1-2 % from frame to frame (wide seed
+    1007), and the supervisor's zoom following moved the arms' desired
+    points by 5-7 cm with it.
     """
 
     def __init__(
@@ -163,6 +170,10 @@ class TargetTransfer(LeafSystem):
         else:
             self.DeclareAbstractInputPort("image", Value(ImageRgba8U()))
         self._H = self.DeclareDiscreteState(np.eye(3).ravel())
+        # The mean of the fiducials over the frames they have stood still,
+        # and how many (0: none yet).
+        n = len(self._target)
+        self._mean = self.DeclareDiscreteState(np.zeros(2 * n + 1))
         self.DeclareStateOutputPort("H_CT", self._H)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=offset, update=self._update
@@ -179,6 +190,15 @@ class TargetTransfer(LeafSystem):
     def _update(self, context, discrete_state) -> EventStatus:
         current = self._current(context)
         if current is not None:
-            H = transfer_homography(target=self._target, current=current)
+            memory = context.get_discrete_state(self._mean).get_value()
+            mean, count = still_mean(
+                current=np.asarray(current, float),
+                mean=memory[:-1].reshape(-1, 2),
+                count=int(memory[-1]),
+            )
+            H = transfer_homography(target=self._target, current=mean)
             discrete_state.get_mutable_vector(self._H).SetFromVector(H.ravel())
+            discrete_state.get_mutable_vector(self._mean).SetFromVector(
+                np.append(mean.ravel(), count)
+            )
         return EventStatus.Succeeded()

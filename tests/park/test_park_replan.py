@@ -5,6 +5,7 @@ box. On synthetic frames, without a simulation."""
 import dataclasses as dc
 
 import numpy as np
+import pytest
 from park_test_helpers import (
     HIDDEN,
     START,
@@ -305,3 +306,34 @@ def test_a_camera_move_over_the_box_holds_and_plans_again():
     for p, arm in zip(frame.p_ClT, after.arms, strict=True):
         np.testing.assert_allclose(arm.p0, p)
         np.testing.assert_allclose(arm.p1, p)
+
+
+def test_only_a_zoom_is_followed():
+    """The stored points are re-scaled for a zoom's transfer, not for the
+    table plane's homography of a moved head with the same scale (its
+    scale jittered with the fiducials' noise and moved the desired points
+    by centimetres each frame)."""
+    bench = Bench()
+    state = into_push(bench)
+    t = state.t_last + bench.setup.period
+    s = 1.01
+    zoom = np.array([[s, 0.0, 320.0 * (1 - s)], [0.0, s, 0.0], [0, 0, 1.0]])
+    plane = zoom.copy()
+    plane[0, 1], plane[2, 0] = 1e-3, 1e-7
+    plane[:2, :2] *= s / np.sqrt(np.linalg.det(plane[:2, :2]))
+    moved = {}
+    for name, H in (("zoom", zoom), ("plane", plane)):
+        frame = dc.replace(
+            bench.frame(
+                t=t,
+                pose=START,
+                plan=state.plan,
+                markers_W=bench.tracked_markers_W(state=state, t=t),
+            ),
+            transfer=H,
+        )
+        assert frame.zoom == pytest.approx(s, rel=1e-9)
+        after = advance(frame, state, bench.setup)
+        moved[name] = np.linalg.norm(after.plane_d - state.plane_d)
+    assert moved["zoom"] > 1e-3
+    assert moved["plane"] == 0.0

@@ -7,13 +7,9 @@ import numpy as np
 from park_test_helpers import START, Bench, box_top_W, step_frame, step_until
 
 from push_servo.park.phases import Phase, SupervisorState, initial_state
-from push_servo.park.still_box import (
-    MAX_FRAMES,
-    STILL_PX,
-    still_plane,
-    track_still_box,
-)
+from push_servo.park.still_box import still_plane, track_still_box
 from push_servo.park.top_plane import fit_top_plane
+from push_servo.perception.still_mean import MAX_FRAMES, STILL_PX
 
 NOISE_PX = 0.3
 

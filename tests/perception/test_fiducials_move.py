@@ -11,8 +11,10 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from push_servo.park.fair_setup import FIDUCIALS, footprint
+from push_servo.park.frame import transfer_zoom
 from push_servo.perception.fiducials import (
     ZOOM_FIT_PX,
+    TargetTransfer,
     order_fiducials,
     transfer_homography,
     zoom_transfer,
@@ -102,3 +104,38 @@ def test_a_zoom_keeps_the_zoom_model():
     dut = transfer_homography(target=target, current=current)
     assert dut[0, 1] == 0.0 and dut[1, 0] == 0.0 and dut[2, 0] == 0.0
     assert dut[0, 0] == pytest.approx(1.2, abs=1e-9)
+
+
+def test_the_transfer_averages_still_fiducials_and_follows_a_move():
+    """Projected fiducials with 0.3 px of noise after a head move: the
+    scale of the transfer steadies as the frames add up (the mean of the
+    still fiducials), and a further move is taken at once."""
+    (before, after), _ = _views(rpy_deg=[2.0, 4.0, 3.0], shift=[0.02, 0, 0])
+    target, current = before[0], after[0]
+    dut = TargetTransfer(
+        target_fiducials=target, period=0.04, offset=0.0, pixels=True
+    )
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort("fiducials_valid").FixValue(context, [1.0])
+    rng = np.random.default_rng(5)
+    truth = transfer_homography(target=target, current=current)
+
+    def scale_error(points):
+        dut.GetInputPort("fiducials").FixValue(context, points.ravel())
+        context.SetDiscreteState(dut.EvalUniquePeriodicDiscreteUpdate(context))
+        H = np.asarray(dut.GetOutputPort("H_CT").Eval(context)).reshape(3, 3)
+        return abs(transfer_zoom(H) / transfer_zoom(truth) - 1.0)
+
+    errors = [
+        scale_error(current + rng.normal(0, 0.3, current.shape))
+        for _ in range(25)
+    ]
+    assert np.mean(errors[-5:]) < 0.4 * np.mean(errors[:3])
+    # Another move: the first frame after it gives its transfer.
+    (_, again), _ = _views(rpy_deg=[-3.0, 2.0, 0.0], shift=[0, 0.03, 0])
+    scale_error(again[0])
+    np.testing.assert_allclose(
+        np.asarray(dut.GetOutputPort("H_CT").Eval(context)).reshape(3, 3),
+        transfer_homography(target=target, current=again[0]),
+        atol=1e-12,
+    )

@@ -71,9 +71,15 @@ class ToolLean(LeafSystem):
         if len(arms) != 2:
             raise ValueError("ToolLean needs exactly two arms")
         self._in = [self.DeclareVectorInputPort(f"{a}_p_ClT", 3) for a in arms]
+        # Only the markers: the axes are cached between camera frames, and
+        # the 500 Hz torque controllers read the cached values.
+        markers = {self.input_port_ticket(p.get_index()) for p in self._in}
         for arm, axis in zip(arms, full_axes, strict=True):
             self.DeclareVectorOutputPort(
-                f"{arm}_z_des", 3, self._make_calc(np.asarray(axis, float))
+                f"{arm}_z_des",
+                3,
+                self._make_calc(np.asarray(axis, float)),
+                prerequisites_of_calc=markers,
             )
 
     def factor(self, context) -> float:

@@ -193,3 +193,31 @@ def test_the_park_controller_connects_the_lean():
     assert "tool_lean" in dot
     for arm in Scenario().arms:
         assert f"{arm.name}_z_des" in dot
+
+
+def test_the_axes_are_computed_once_per_frame():
+    """The 500 Hz controllers read the axes at every tick; they depend on
+    the markers only, so a new time alone does not compute them again."""
+    scenario = Scenario()
+    arms = tuple(a.name for a in scenario.arms)
+    dut = ToolLean(
+        arms=arms,
+        full_axes=[
+            tool_axis(arm=scenario.arms[0], others=[scenario.arms[1]]),
+            tool_axis(arm=scenario.arms[1], others=[scenario.arms[0]]),
+        ],
+    )
+    calls = []
+    factor = dut.factor
+    dut.factor = lambda context: calls.append(1) or factor(context)
+    context = dut.CreateDefaultContext()
+    dut.GetInputPort(f"{arms[0]}_p_ClT").FixValue(context, [0.0, 0.0, 2.0])
+    dut.GetInputPort(f"{arms[1]}_p_ClT").FixValue(context, [0.2, 0.0, 2.0])
+    port = dut.GetOutputPort(f"{arms[0]}_z_des")
+    for t in (0.0, 0.002, 0.004):
+        context.SetTime(t)
+        port.Eval(context)
+    assert len(calls) == 1
+    dut.GetInputPort(f"{arms[1]}_p_ClT").FixValue(context, [0.5, 0.0, 2.0])
+    np.testing.assert_allclose(port.Eval(context), [0, 0, -1], atol=1e-12)
+    assert len(calls) == 2

@@ -21,6 +21,7 @@ import numpy as np
 from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 
+from push_servo.control.adaptive_law import Z_DOWN_W
 from push_servo.control.regressor import perturb_parameters, true_parameters
 from push_servo.perception.sampling import camera_sampling
 from push_servo.scene.builder import MakeArmControlPlant, X_WBase
@@ -49,9 +50,7 @@ class NominalArm:
     theta_hat0: np.ndarray
     q_nominal: np.ndarray
     R_ClB_guess: np.ndarray
-    tool_axis_B: np.ndarray = dc.field(
-        default_factory=lambda: np.array([0.0, 0.0, -1.0])
-    )
+    tool_axis_B: np.ndarray = dc.field(default_factory=Z_DOWN_W.copy)
     """The tool axis fully leaned (the arm's base frame; ``tool_axis``),
     which ``control.tool_lean`` leans the tool to when the markers are
     near."""
@@ -105,9 +104,8 @@ def tool_axis(*, arm: ArmConfig, others: Sequence[ArmConfig]) -> np.ndarray:
     stands away from them. Straight down without other arms. The arms'
     placement on the table is the robot cell's own layout, not the
     camera's calibration."""
-    down = np.array([0.0, 0.0, -1.0])
     if not others:
-        return down
+        return Z_DOWN_W.copy()
     X_WB = X_WBase(xy_yaw=arm.base_xy_yaw)
     p_W = np.mean(
         [X_WBase(xy_yaw=other.base_xy_yaw).translation() for other in others],
@@ -117,9 +115,9 @@ def tool_axis(*, arm: ArmConfig, others: Sequence[ArmConfig]) -> np.ndarray:
     towards[2] = 0.0
     norm = np.linalg.norm(towards)
     if norm < 1e-9:
-        return down
+        return Z_DOWN_W.copy()
     lean = np.radians(TOOL_LEAN_DEG)
-    return np.cos(lean) * down + np.sin(lean) * towards / norm
+    return np.cos(lean) * Z_DOWN_W + np.sin(lean) * towards / norm
 
 
 def make_nominal_arm(

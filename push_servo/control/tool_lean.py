@@ -18,11 +18,12 @@ calibration.
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from push_servo.control.adaptive_law import Z_DOWN_W
+
 NEAR = 0.30
 """Markers nearer than this (m): the full lean."""
 FAR = 0.40
 """Markers farther than this (m): the tools vertical."""
-DOWN = np.array([0.0, 0.0, -1.0])
 
 
 def lean_factor(*, distance: float) -> float:
@@ -43,8 +44,8 @@ def leaned_axis(*, full_axis: np.ndarray, factor: float) -> np.ndarray:
     side = np.array([full_axis[0], full_axis[1], 0.0])
     norm = np.linalg.norm(side)
     if norm < 1e-12:
-        return DOWN.copy()
-    return np.cos(angle) * DOWN + np.sin(angle) * side / norm
+        return Z_DOWN_W.copy()
+    return np.cos(angle) * Z_DOWN_W + np.sin(angle) * side / norm
 
 
 class ToolLean(LeafSystem):

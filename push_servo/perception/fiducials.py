@@ -192,7 +192,7 @@ class TargetTransfer(LeafSystem):
         if current is not None:
             memory = context.get_discrete_state(self._mean).get_value()
             mean, count = still_mean(
-                current=np.asarray(current, float),
+                current=current,
                 mean=memory[:-1].reshape(-1, 2),
                 count=int(memory[-1]),
             )

@@ -18,7 +18,7 @@ import dataclasses as dc
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.math import RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 
 from push_servo.control.adaptive_law import Z_DOWN_W
@@ -54,6 +54,9 @@ class NominalArm:
     """The tool axis fully leaned (the arm's base frame; ``tool_axis``),
     which ``control.tool_lean`` leans the tool to when the markers are
     near."""
+    X_WB: RigidTransform = dc.field(default_factory=RigidTransform)
+    """The arm's base on the table: the robot cell's own layout
+    (``ArmConfig.base_xy_yaw``), not the camera's calibration."""
 
 
 @dc.dataclass
@@ -157,6 +160,7 @@ def make_nominal_arm(
         q_nominal=np.asarray(arm.q0, float),
         R_ClB_guess=R_ClB_guess.matrix(),
         tool_axis_B=tool_axis(arm=arm, others=list(others)),
+        X_WB=X_WBase(xy_yaw=arm.base_xy_yaw),
     )
 
 

@@ -319,6 +319,7 @@ def BuildParkController(
                     box_height=nominal.box_height,
                     marker_above_fingertip=d_mt,
                 ),
+                X_WB=tuple(arm.X_WB for arm in nominal.arms),
             ),
             config=config,
             period=period,

@@ -402,6 +402,10 @@ class SupervisorModels:
     push_height: float = 0.0
     """How far above the top plane (nominal m) the markers push, turn and
     retreat (``top_plane.push_height``)."""
+    X_WB: tuple = ()
+    """Each arm's base on the table (the cell's layout, as
+    ``NominalArm.X_WB``), in the supervisor's arm order; empty: unknown
+    (the reach test then takes the rotation estimates alone)."""
 
 
 @dc.dataclass(frozen=True)

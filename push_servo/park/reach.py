@@ -19,6 +19,11 @@ calibration, from what each arm's servo has (P2 sec. II-III):
   (p_Cl - p_ClT) + R_ClB p_BT``, the rig's scale error and the rotation
   error enter through the way from the marker to the point only, not
   through the whole arm;
+- with two arms, the way between the two markers, known in the cell
+  (forward kinematics and the cell's layout) and seen triangulated,
+  corrects that way's shear in the nominal rig's reconstruction
+  (``sheared_bases``), and a point's way from the marker is taken back
+  into the base frame through the corrected map;
 - ``reach_test`` lifts left-image pixels onto the box's top plane and
   raises them to the markers' push height (``top_plane.point_above``, as
   the waypoints are made) and asks that each be within ``MAX_REACH`` of
@@ -48,26 +53,79 @@ sweeps to 0.9-1.05 m."""
 
 @dc.dataclass(frozen=True)
 class ArmBase:
-    """An arm's base frame B in the left camera frame, as estimated:
-    its origin ``p_ClB`` (3,) and orientation ``R_ClB`` (3, 3)."""
+    """An arm's base frame B as the controller sees it from its marker:
+    the marker's triangulated point ``p_ClT`` (3,), the marker in the
+    base frame by the nominal forward kinematics ``p_BT`` (3,), and
+    ``A_ClB`` (3, 3), which maps a way in the base frame to the same way
+    in the reconstruction near the marker: the rotation estimate
+    ``R_ClB`` (``arm_base``), or that corrected by the other arm's marker
+    (``sheared_bases``)."""
 
-    p_ClB: np.ndarray
-    R_ClB: np.ndarray
+    p_ClT: np.ndarray
+    p_BT: np.ndarray
+    A_ClB: np.ndarray
+
+    @property
+    def p_ClB(self) -> np.ndarray:
+        """The base's origin in the reconstruction (3,)."""
+        return self.p_ClT - self.A_ClB @ self.p_BT
 
 
 def arm_base(*, p_ClT, R_ClB, p_BT) -> ArmBase:
     """The base from the marker's point ``p_ClT`` (left camera frame),
     the rotation estimate ``R_ClB`` and the marker in the base frame by
     forward kinematics ``p_BT``."""
-    R = np.asarray(R_ClB, float).reshape(3, 3)
-    p_ClB = np.asarray(p_ClT, float) - R @ np.asarray(p_BT, float)
-    return ArmBase(p_ClB=p_ClB, R_ClB=R)
+    return ArmBase(
+        p_ClT=np.asarray(p_ClT, float).copy(),
+        p_BT=np.asarray(p_BT, float).copy(),
+        A_ClB=np.asarray(R_ClB, float).reshape(3, 3).copy(),
+    )
+
+
+MIN_MARKER_SPAN = 0.1
+"""The least distance (m, nominal forward kinematics) between the two
+markers for ``sheared_bases`` to correct the map along their line."""
+
+
+def sheared_bases(*, bases: Sequence[ArmBase], X_WB) -> tuple:
+    """Two arms' bases with each map ``A_ClB`` corrected by the other
+    arm's marker: the smallest change of ``A_ClB`` that maps the way
+    between the two markers in the base frame, ``w`` (nominal forward
+    kinematics and the cell's layout ``X_WB``, one pose per arm), onto
+    the way between their triangulated points, ``d``:
+    ``A + (d - A w) w^T / |w|^2``.
+
+    Why: the nominal rig's focal lengths and principal points are off
+    independently in the two cameras, so its reconstruction is not a
+    rigid copy of the scene. Far from the head it is sheared: with a 0.14
+    m baseline at 2.6 m (wide seed 1003) one marker came out 4 % too
+    near and the other 28 % too far, and ``p_ClT - R_ClB p_BT`` put a
+    base 0.75 m off. The way between the markers shows the shear along
+    the markers' line, which is how the reach's ways from a marker to its
+    contacts mostly run. Other than two arms, or markers nearer than
+    ``MIN_MARKER_SPAN``: the bases unchanged."""
+    if len(bases) != 2:
+        return tuple(bases)
+    out = []
+    for i, j in ((0, 1), (1, 0)):
+        X_BiBj = X_WB[i].inverse() @ X_WB[j]
+        w = bases[i].p_BT - X_BiBj @ bases[j].p_BT
+        d = bases[i].p_ClT - bases[j].p_ClT
+        A = bases[i].A_ClB
+        if float(w @ w) < MIN_MARKER_SPAN**2:
+            return tuple(bases)
+        out.append(
+            dc.replace(bases[i], A_ClB=A + np.outer(d - A @ w, w) / (w @ w))
+        )
+    return tuple(out)
 
 
 def horizontal_reach(*, base: ArmBase, p_Cl) -> np.ndarray:
     """(N,) horizontal distances (m) of the points ``p_Cl`` (N, 3) from
-    the base's vertical axis (its z axis through its origin)."""
-    p_B = (np.atleast_2d(p_Cl) - base.p_ClB) @ base.R_ClB
+    the base's vertical axis (its z axis through its origin), taking
+    each point's way from the marker through ``A_ClB``."""
+    way = np.atleast_2d(p_Cl) - base.p_ClT
+    p_B = base.p_BT + np.linalg.solve(base.A_ClB, way.T).T
     return np.hypot(p_B[:, 0], p_B[:, 1])
 
 

@@ -31,7 +31,7 @@ from push_servo.park.phases import (
     target_in_view,
     unpack_state,
 )
-from push_servo.park.reach import arm_base
+from push_servo.park.reach import arm_base, sheared_bases
 from push_servo.park.steps import advance
 from push_servo.pushing.plan import PLAN_SIZE
 from push_servo.scene.scenario import ParkConfig
@@ -304,8 +304,9 @@ class PushSupervisor(LeafSystem):
 
     def _bases(self, context, p_ClT) -> tuple | None:
         """Each arm's estimated base (``reach.arm_base``) from its marker's
-        point ``p_ClT[i]``, or None unless every arm's ``R_ClB`` and
-        ``p_BT`` are connected."""
+        point ``p_ClT[i]``, corrected by the other arm's marker where the
+        cell's layout is known (``reach.sheared_bases``), or None unless
+        every arm's ``R_ClB`` and ``p_BT`` are connected."""
         ports = [
             self._in[f"{a}_{name}"]
             for a in self._arms
@@ -313,7 +314,7 @@ class PushSupervisor(LeafSystem):
         ]
         if not all(port.HasValue(context) for port in ports):
             return None
-        return tuple(
+        bases = tuple(
             arm_base(
                 p_ClT=p,
                 R_ClB=self._eval(context, f"{a}_R_ClB"),
@@ -321,6 +322,9 @@ class PushSupervisor(LeafSystem):
             )
             for a, p in zip(self._arms, p_ClT, strict=True)
         )
+        if len(self._models.X_WB) != len(bases):
+            return bases
+        return sheared_bases(bases=bases, X_WB=self._models.X_WB)
 
     # -- outputs -----------------------------------------------------------
 

@@ -1,6 +1,7 @@
 """The arms' reach as the controller estimates it (``park.reach``) and the
 planner's use of it (issue 14: no arm asked beyond its reach)."""
 
+import copy
 import math
 
 import numpy as np
@@ -9,6 +10,7 @@ from park_test_helpers import Bench
 from pydrake.common.eigen_geometry import AngleAxis, Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
 
+from push_servo.park.fair_setup import HOME_MARKERS
 from push_servo.park.phases import polar_gains
 from push_servo.park.planner import Refused, plan
 from push_servo.park.reach import (
@@ -17,13 +19,17 @@ from push_servo.park.reach import (
     arm_base,
     horizontal_reach,
     reach_test,
+    sheared_bases,
 )
 from push_servo.park.top_plane import fit_top_plane, point_above
 from push_servo.pushing.box_rotation import rotated_point
 from push_servo.pushing.pushing_points import object_to_image
 from push_servo.scene.builder import MakeArmControlPlant, X_WBase
-from push_servo.scene.scenario import Scenario
-from push_servo.stereo.rig import project_points
+from push_servo.scene.scenario import Scenario, StereoHeadConfig
+from push_servo.scene.stereo_head import stereo_camera_poses
+from push_servo.stereo.nominal_model import true_rig
+from push_servo.stereo.rig import perturb_rig, project_points
+from push_servo.stereo.triangulation import triangulate_points
 
 RNG_SEED = 7
 
@@ -96,8 +102,9 @@ def _bench_bases(bench: Bench) -> list[ArmBase]:
     bases = []
     for arm in bench.scenario.arms:
         X_ClB = bench.X_ClW @ X_WBase(xy_yaw=arm.base_xy_yaw)
+        R = X_ClB.rotation().matrix()
         bases.append(
-            ArmBase(p_ClB=X_ClB.translation(), R_ClB=X_ClB.rotation().matrix())
+            ArmBase(p_ClT=X_ClB.translation(), p_BT=np.zeros(3), A_ClB=R)
         )
     return bases
 
@@ -208,3 +215,125 @@ def test_moves_within_reach_are_planned_as_before(pose):
     if blind.turn is not None:
         np.testing.assert_array_equal(dut.turn.points, blind.turn.points)
         assert dut.turn.angle == blind.turn.angle
+
+
+def _two_arm_cell():
+    """The shipped cell's bases and home markers (cell frame)."""
+    X_WB = [X_WBase(xy_yaw=arm.base_xy_yaw) for arm in Scenario().arms]
+    return X_WB, HOME_MARKERS
+
+
+def test_the_other_marker_maps_the_way_between_the_markers():
+    """``sheared_bases`` changes each map just enough to carry the way
+    between the markers (cell layout and forward kinematics) onto the way
+    between their triangulated points, and leaves ways across it alone."""
+    rng = np.random.default_rng(RNG_SEED)
+    X_WB, p_WT = _two_arm_cell()
+    R = [_random_rotation(rng).matrix() for _ in range(2)]
+    p_ClT = rng.normal(size=(2, 3)) + [0.0, 0.0, 2.5]
+    bases = [
+        arm_base(p_ClT=p_ClT[i], R_ClB=R[i], p_BT=X_WB[i].inverse() @ p_WT[i])
+        for i in range(2)
+    ]
+    dut = sheared_bases(bases=bases, X_WB=X_WB)
+    for i, j in ((0, 1), (1, 0)):
+        w = X_WB[i].inverse() @ p_WT[i] - X_WB[i].inverse() @ p_WT[j]
+        np.testing.assert_allclose(
+            dut[i].A_ClB @ w, p_ClT[i] - p_ClT[j], atol=1e-12
+        )
+        across = np.cross(w, rng.normal(size=3))
+        np.testing.assert_allclose(
+            dut[i].A_ClB @ across, R[i] @ across, atol=1e-12
+        )
+        np.testing.assert_array_equal(dut[i].p_ClT, p_ClT[i])
+
+
+def _reach_errors(*, position, baseline, focal, error, draws=20):
+    """|estimated - true| horizontal reach (m) of 40 points over the
+    table per draw of the nominal rig (``perturb_rig`` as the scenario
+    draws it), the rotation estimate exact: from the rotation alone, and
+    with ``sheared_bases``."""
+    scenario = Scenario()
+    camera = copy.copy(scenario.stereo_head.camera)
+    camera.width, camera.height = 1024, 768
+    head = StereoHeadConfig(
+        position=position,
+        look_at=[0.55, 0.0, 0.1],
+        baseline=baseline,
+        focal_px=focal,
+        camera=camera,
+    )
+    X_LW = stereo_camera_poses(config=head)[0].inverse()
+    rig = true_rig(config=head)
+    X_WB, p_WT = _two_arm_cell()
+    rng = np.random.default_rng(RNG_SEED)
+    errors = ([], [])
+    for _ in range(draws):
+        nominal = perturb_rig(
+            rig=rig, error=error, rng=rng, principal_point_error=error / 5
+        )
+
+        def seen(p_W, nominal=nominal):
+            uv_l, uv_r = project_points(rig=rig, p_ClQ=(X_LW @ p_W.T).T)
+            return triangulate_points(rig=nominal, uv_l=uv_l, uv_r=uv_r)
+
+        p_ClT = seen(p_WT)
+        bases = [
+            arm_base(
+                p_ClT=p_ClT[i],
+                R_ClB=(X_LW @ X_WB[i]).rotation().matrix(),
+                p_BT=X_WB[i].inverse() @ p_WT[i],
+            )
+            for i in range(2)
+        ]
+        p_W = np.column_stack(
+            [
+                rng.uniform(0.35, 0.9, 40),
+                rng.uniform(-0.35, 0.35, 40),
+                rng.uniform(0.15, 0.3, 40),
+            ]
+        )
+        p_Cl = seen(p_W)
+        for k, b in enumerate((bases, sheared_bases(bases=bases, X_WB=X_WB))):
+            for i in range(2):
+                truth = np.hypot(*(p_W[:, :2] - X_WB[i].translation()[:2]).T)
+                reach = horizontal_reach(base=b[i], p_Cl=p_Cl)
+                errors[k].extend(np.abs(reach - truth))
+    return np.array(errors[0]), np.array(errors[1])
+
+
+@pytest.mark.parametrize(
+    "position, baseline, focal, error",
+    [
+        ([2.6, 0.6, 1.9], 0.14, 1700.0, 0.10),  # far, as wide seed 1003
+        ([2.9, 0.0, 1.2], 0.10, 1500.0, 0.10),  # far and low
+        ([1.3, 0.0, 1.35], 0.15, 826.0, 0.05),  # the shipped head
+    ],
+)
+def test_the_other_marker_takes_out_the_rigs_shear(
+    position, baseline, focal, error
+):
+    """The nominal rig's independent errors shear its reconstruction:
+    with the exact rotation, the reach from the rotation alone is off by
+    decimetres far from the head. Corrected by the other arm's marker,
+    the median error is under a third of that and the 95th percentile
+    under a half."""
+    alone, corrected = _reach_errors(
+        position=position, baseline=baseline, focal=focal, error=error
+    )
+    assert np.median(corrected) < np.median(alone) / 3
+    assert np.percentile(corrected, 95) < np.percentile(alone, 95) / 2
+
+
+def test_an_exact_rig_needs_no_correction():
+    """With the nominal rig exact the reconstruction is rigid, and the
+    corrected reach is the true reach, as the rotation alone gives it."""
+    alone, corrected = _reach_errors(
+        position=[2.6, 0.6, 1.9],
+        baseline=0.14,
+        focal=1700.0,
+        error=0.0,
+        draws=2,
+    )
+    assert alone.max() < 1e-9
+    assert corrected.max() < 1e-9

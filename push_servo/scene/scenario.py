@@ -264,7 +264,13 @@ class ParkConfig:
     clearance: float = 0.10
     approach_speed: float = 0.15
     preload: float = 0.003
-    max_lead: float = 0.01
+    # How far the pushers' desired points may lead their contacts (m): the
+    # servo's force on a box that stands still grows with the lead. At
+    # 0.01 the shipped box stuck and slipped in turn near the goal, where
+    # the law's speed is low (seed 110: 2-4 N per tool against 5.9 N of
+    # table friction), and 4 of 50 shipped development seeds ended 12-17
+    # mm off, overdue.
+    max_lead: float = 0.02
     max_side_lead: float = 0.03
     # Turn tracking: the commanded image heading advances by the law's
     # curvature omega / v times the box's measured forward progress; a lag

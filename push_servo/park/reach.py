@@ -85,6 +85,13 @@ def arm_base(*, p_ClT, R_ClB, p_BT) -> ArmBase:
 MIN_MARKER_SPAN = 0.1
 """The least distance (m, nominal forward kinematics) between the two
 markers for ``sheared_bases`` to correct the map along their line."""
+MIN_STRETCH = 0.25
+"""The least stretch of the map along the markers' line that
+``sheared_bases`` takes (the triangulated way's part along the known
+way, over that way's length). The corrected map's determinant is the
+stretch times the rotation's: near 0 it cannot be inverted, below 0 it
+turns the line round. A way that short is a bad triangulation, not the
+rig's shear."""
 
 
 def sheared_bases(*, bases: Sequence[ArmBase], X_WB) -> tuple:
@@ -102,8 +109,9 @@ def sheared_bases(*, bases: Sequence[ArmBase], X_WB) -> tuple:
     near and the other 28 % too far, and ``p_ClT - R_ClB p_BT`` put a
     base 0.75 m off. The way between the markers shows the shear along
     the markers' line, which is how the reach's ways from a marker to its
-    contacts mostly run. Other than two arms, or markers nearer than
-    ``MIN_MARKER_SPAN``: the bases unchanged."""
+    contacts mostly run. Other than two arms, markers nearer than
+    ``MIN_MARKER_SPAN``, a point that is not finite or a stretch along
+    the line under ``MIN_STRETCH``: the bases unchanged."""
     if len(bases) != 2:
         return tuple(bases)
     out = []
@@ -112,11 +120,12 @@ def sheared_bases(*, bases: Sequence[ArmBase], X_WB) -> tuple:
         w = bases[i].p_BT - X_BiBj @ bases[j].p_BT
         d = bases[i].p_ClT - bases[j].p_ClT
         A = bases[i].A_ClB
-        if float(w @ w) < MIN_MARKER_SPAN**2:
+        ww = float(w @ w)
+        if ww < MIN_MARKER_SPAN**2 or not np.all(np.isfinite(d)):
             return tuple(bases)
-        out.append(
-            dc.replace(bases[i], A_ClB=A + np.outer(d - A @ w, w) / (w @ w))
-        )
+        if float(w @ np.linalg.solve(A, d)) / ww < MIN_STRETCH:
+            return tuple(bases)
+        out.append(dc.replace(bases[i], A_ClB=A + np.outer(d - A @ w, w) / ww))
     return tuple(out)
 
 

@@ -229,8 +229,12 @@ def test_the_other_marker_maps_the_way_between_the_markers():
     between their triangulated points, and leaves ways across it alone."""
     rng = np.random.default_rng(RNG_SEED)
     X_WB, p_WT = _two_arm_cell()
-    R = [_random_rotation(rng).matrix() for _ in range(2)]
-    p_ClT = rng.normal(size=(2, 3)) + [0.0, 0.0, 2.5]
+    R_ClW = _random_rotation(rng).matrix()
+    R = [R_ClW @ X.rotation().matrix() for X in X_WB]
+    # A sheared reconstruction: the way between the markers stretched
+    # and bent off its line.
+    p_ClT = np.array([R_ClW @ p for p in p_WT]) + [0.0, 0.0, 2.5]
+    p_ClT[1] += 0.3 * (p_ClT[1] - p_ClT[0]) + rng.normal(0.0, 0.2, size=3)
     bases = [
         arm_base(p_ClT=p_ClT[i], R_ClB=R[i], p_BT=X_WB[i].inverse() @ p_WT[i])
         for i in range(2)
@@ -337,3 +341,28 @@ def test_an_exact_rig_needs_no_correction():
     )
     assert alone.max() < 1e-9
     assert corrected.max() < 1e-9
+
+
+@pytest.mark.parametrize("bad", ["across", "nan", "near"])
+def test_a_bad_marker_point_leaves_the_bases_alone(bad):
+    """A triangulated way between the markers that no shear explains
+    (across the known way: the corrected map could not be inverted), a
+    marker point that is not finite, or markers nearer than
+    ``MIN_MARKER_SPAN``: ``sheared_bases`` keeps the rotation estimates."""
+    X_WB, p_WT = _two_arm_cell()
+    p_WT = np.array(p_WT, float)
+    if bad == "near":
+        p_WT[1] = p_WT[0] + [0.0, -0.05, 0.0]
+    R = [RotationMatrix().matrix() for _ in range(2)]
+    p_ClT = p_WT.copy()
+    if bad == "across":
+        p_ClT[1] = p_ClT[0] + [0.64, 0.0, 0.0]  # The cell's way is along y.
+    if bad == "nan":
+        p_ClT[1] = np.nan
+    bases = [
+        arm_base(p_ClT=p_ClT[i], R_ClB=R[i], p_BT=X_WB[i].inverse() @ p_WT[i])
+        for i in range(2)
+    ]
+    dut = sheared_bases(bases=bases, X_WB=X_WB)
+    for before, after in zip(bases, dut, strict=True):
+        np.testing.assert_array_equal(after.A_ClB, before.A_ClB)

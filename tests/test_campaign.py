@@ -172,6 +172,10 @@ except KeyboardInterrupt:
 """
 
 
+def _sigint_as_in_a_terminal() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_interrupted(out: Path, *, episodes: int) -> subprocess.Popen:
     """The INTERRUPTED driver in its own session, once ``episodes`` are
     written."""
@@ -179,6 +183,9 @@ def _start_interrupted(out: Path, *, episodes: int) -> subprocess.Popen:
     driver = subprocess.Popen(
         [sys.executable, "-c", script],
         start_new_session=True,
+        # As from a terminal, whatever pytest was started from: a
+        # background job (``cmd &``, nohup) inherits SIGINT ignored.
+        preexec_fn=_sigint_as_in_a_terminal,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -49,8 +49,11 @@ def test_local_campaign_writes_episodes_summary_table_plot(local_run):
         assert report["seed"] == seed and "error" not in report
         assert report["sim_time_s"] == pytest.approx(1.0, abs=0.05)
         assert report["drawn"]["seed"] == seed
+        # Not parked in 1 s, but a task that ideal pushers park.
+        assert not report["success"] and report["ideal"]["parked"]
     summary = json.loads((local_run / "summary.json").read_text())
     assert summary["episodes"] == 2 and summary["errors"] == 0
+    assert summary["ceiling"] == 0
     assert summary["campaign"]["campaign"]["kind"] == "default"
     assert summary["campaign"]["overrides"] == ["park.max_time=1.0"]
     rows = list(csv.DictReader(open(local_run / "episodes.csv")))

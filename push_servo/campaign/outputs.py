@@ -1,7 +1,10 @@
 """A campaign's outputs: ``summary.json``, ``episodes.csv``, ``campaign.png``.
 
 Episodes that raised are counted (``errors``) and listed, and left out of
-the error and time distributions and of the plot.
+the error and time distributions and of the plot. Episodes not parked
+that even ideal pushers cannot park (``park.ceiling``, the report's
+``ideal``) are counted apart (``ceiling``), and ``feasible_success_rate``
+leaves them out.
 """
 
 import csv
@@ -22,6 +25,8 @@ OUTCOME_COLUMNS = (
     "plan_status",
     "predicted_to_converge",
     "failure_reason",
+    "ideal_parked",
+    "ideal_reason",
     "error",
     "sim_time_s",
     "wall_time_s",
@@ -41,11 +46,15 @@ def summarize(reports: list[dict]) -> dict:
     errors = [r for r in reports if "error" in r]
     ran = [r for r in reports if "error" not in r]
     ok = [r for r in ran if r["success"]]
+    ceiling = [r["seed"] for r in ran if _in_ceiling(r)]
     return {
         "episodes": len(reports),
         "seeds_done": [r["seed"] for r in reports],
         "successes": len(ok),
         "success_rate": len(ok) / max(1, len(reports)),
+        "ceiling": len(ceiling),
+        "ceiling_seeds": ceiling,
+        "feasible_success_rate": len(ok) / max(1, len(reports) - len(ceiling)),
         "errors": len(errors),
         "position_error_m": _percentiles(
             [r["final_position_error_m"] for r in ran]
@@ -72,6 +81,9 @@ def summarize(reports: list[dict]) -> dict:
                 "planner_predicted_failure": not r["plan_prediction"][
                     "converges"
                 ],
+                "ceiling": (r.get("ideal") or {}).get("reason")
+                if _in_ceiling(r)
+                else None,
             }
             for r in ran
             if not r["success"]
@@ -80,6 +92,12 @@ def summarize(reports: list[dict]) -> dict:
             {"seed": r["seed"], "error": r["error"]} for r in errors
         ],
     }
+
+
+def _in_ceiling(report: dict) -> bool:
+    """Whether even ideal pushers cannot park the episode's task."""
+    ideal = report.get("ideal")
+    return bool(ideal) and not ideal["parked"]
 
 
 def _flat(prefix: str, value) -> dict:
@@ -110,6 +128,8 @@ def episode_row(report: dict) -> dict:
         "plan_status": report.get("plan_status"),
         "predicted_to_converge": prediction.get("converges"),
         "failure_reason": report.get("failure_reason"),
+        "ideal_parked": (report.get("ideal") or {}).get("parked"),
+        "ideal_reason": (report.get("ideal") or {}).get("reason"),
         "error": report.get("error"),
         "sim_time_s": report.get("sim_time_s"),
         "wall_time_s": report.get("episode_wall_time_s"),

@@ -39,20 +39,27 @@ def load_base(*, scenario_yaml: str, overrides: list[str]):
 
 
 def run_episode(*, seed: int, scenario_yaml: str, overrides: list[str]) -> dict:
-    """One episode's report (with ``drawn``, ``failure_reason`` and
-    ``episode_wall_time_s``), or ``{"seed", "error", "traceback"}`` if it
+    """One episode's report (with ``drawn``, ``failure_reason``, ``ideal``
+    (``park.ceiling.ideal_report`` of an episode not parked, else None)
+    and ``episode_wall_time_s``), or ``{"seed", "error", "traceback"}`` if it
     raised. The scenario travels as YAML text, so that a Ray worker on
     another machine needs no file of the driver's."""
     start = time.perf_counter()
     drawn = None
     try:
         from push_servo.park.campaign import campaign_scenario, failure_reason
+        from push_servo.park.ceiling import ideal_report
         from push_servo.park.episode import run_park_episode
 
         base = load_base(scenario_yaml=scenario_yaml, overrides=overrides)
         scenario, drawn = campaign_scenario(seed=seed, base=base)
         report = run_park_episode(scenario=scenario, stream=None).report
         report["failure_reason"] = failure_reason(report)
+        # Whether ideal pushers could park it (the kinematic ceiling),
+        # asked of the episodes the loop did not park.
+        report["ideal"] = (
+            None if report["success"] else ideal_report(scenario=scenario)
+        )
     except Exception as e:  # Recorded; the other episodes go on.
         report = {
             "error": f"{type(e).__name__}: {' '.join(str(e).split())}",
@@ -146,8 +153,15 @@ def episode_line(report: dict) -> str:
         f"{report['final_yaw_error_deg']:6.2f} deg "
         f"({report['sim_time_s']:.1f} s sim, "
         f"{report['episode_wall_time_s']:.0f} s wall) "
-        f"{report['failure_reason'] or ''}"
+        f"{report['failure_reason'] or ''}{_ceiling_note(report)}"
     ).rstrip()
+
+
+def _ceiling_note(report: dict) -> str:
+    ideal = report.get("ideal")
+    if not ideal or ideal["parked"]:
+        return ""
+    return f" [ceiling: {ideal['reason']}]"
 
 
 def _ignore_sigint():

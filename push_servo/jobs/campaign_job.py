@@ -65,7 +65,8 @@ def run(args) -> int:
         force=args.force,
     )
     print(
-        f"{summary['successes']} of {summary['episodes']} parked, "
+        f"{summary['successes']} of {summary['episodes']} parked "
+        f"({summary['ceiling']} beyond what ideal pushers can park), "
         f"{summary['errors']} raised; wrote {args.out}/summary.json, "
         "episodes.csv, campaign.png"
     )

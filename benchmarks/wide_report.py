@@ -5,7 +5,9 @@ failure classes with one example seed each (issue 14).
 
 DIR holds a campaign's ``episode_*.json`` (``push-servo campaign --set
 campaign.kind=wide``). Writes a grid of plots (success rate per bin of
-each factor, episodes per bin on top) and a Markdown table.
+each factor, episodes per bin on top) and a Markdown table; failures that
+even ideal pushers could not park (the report's ``ideal``,
+``park.ceiling``) are their own classes.
 """
 
 import argparse
@@ -52,6 +54,9 @@ def failure_table(reports: list[dict]) -> str:
         if r.get("success"):
             continue
         reason = r.get("failure_reason") or r.get("error") or "unknown"
+        ideal = r.get("ideal")
+        if ideal and not ideal["parked"]:  # The kinematic ceiling's.
+            reason = f"beyond ideal pushers ({reason})"
         classes[reason] += 1
         example.setdefault(reason, r["seed"])
     lines = ["| failure class | episodes | example seed |", "|---|---|---|"]

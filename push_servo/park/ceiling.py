@@ -196,6 +196,16 @@ def ideal_episode(
     return result(f"not parked in {max_moves} moves")
 
 
+def ceiling_class(reason: str) -> str:
+    """The kind of an ``IdealEpisode.reason``, without its move count:
+    "refused", "no progress" or "too many moves"."""
+    if reason.startswith("refused"):
+        return "refused"
+    if reason.startswith("a push made no progress"):
+        return "no progress"
+    return "too many moves"
+
+
 def ideal_report(*, scenario: Scenario) -> dict:
     """``ideal_episode`` as a campaign report's ``ideal`` entry."""
     return dc.asdict(ideal_episode(scenario=scenario))

@@ -2,9 +2,12 @@
 
 Which faults an episode has is drawn once per seed; then the setup is
 drawn, and redrawn until it passes ``setup_problem``, and its faults'
-times and sizes until they keep it passing (``drawn["redraws"]`` counts
-all redraws, ``setup_redraws`` the setups, ``redrawn`` each by reason).
-What is fair is ``park.fair_setup``'s. The ranges are ``WideRanges``:
+times and sizes until they keep it passing, and with
+``campaign.feasible_only`` until ideal pushers with the arms' reach park
+it (``park.ceiling.ideal_episode``; ``drawn["redraws"]`` counts all
+redraws, ``setup_redraws`` the setups, ``redrawn`` each by reason, the
+ceiling's as "beyond ideal pushers: ..."). What is fair is
+``park.fair_setup``'s. The ranges are ``WideRanges``:
 
 - head: ``distance`` from the workspace centre (the midpoint of start and
   goal, on the table), ``elevation`` above the table, ``azimuth`` from the
@@ -34,6 +37,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 
+from push_servo.park.ceiling import ceiling_class, ideal_episode
 from push_servo.park.fair_setup import HOME_MARKERS, footprint, setup_problem
 from push_servo.scene.scenario import (
     CampaignConfig,
@@ -270,11 +274,12 @@ before the setup itself is drawn again."""
 def draw_wide(
     *, seed: int, base: Scenario, config: CampaignConfig
 ) -> tuple[Scenario, dict]:
-    """The ``wide`` distribution (module note); ``config`` is unused (the
-    ranges are ``RANGES``). Which faults the episode has is drawn first,
-    once (so that redraws keep the faults' probabilities); each setup that
-    passes without faults then gets up to ``FAULT_TRIES`` draws of those
-    faults that keep every view fair."""
+    """The ``wide`` distribution (module note); of ``config`` only
+    ``feasible_only`` is read (the ranges are ``RANGES``). Which faults
+    the episode has is drawn first, once (so that redraws keep the
+    faults' probabilities); each setup that passes without faults then
+    gets up to ``FAULT_TRIES`` draws of those faults that keep every view
+    fair."""
     rng = np.random.default_rng(seed)
     base = dc.replace(base, seed=int(seed))
     flags = _fault_flags(rng, r=RANGES)
@@ -303,6 +308,12 @@ def draw_wide(
         if problem:
             count(problem)
             continue
+        if config.feasible_only:
+            ideal = ideal_episode(scenario=scenario)
+            if not ideal.parked:
+                count(f"beyond ideal pushers: {ceiling_class(ideal.reason)}")
+                continue
+            faults.update(ideal_moves=ideal.moves, ideal_turns=ideal.turns)
         faults.update(
             seed=int(seed),
             redraws=sum(reasons.values()),

@@ -362,8 +362,11 @@ class CampaignConfig:
     ``head_turn_deg`` (and rolls by as much) and its focal length is
     scaled by ``U[focal_scale]``. ``wide`` (issue 14) draws heads, boxes,
     goals and faults over users' setups from its own ranges
-    (``park.wide_distribution.WideRanges``; the other fields are unused).
-    Each episode draws from its seed."""
+    (``park.wide_distribution.WideRanges``; the other fields are unused);
+    with ``feasible_only`` it also redraws a task that ideal pushers with
+    the arms' reach cannot park (``park.ceiling``: the kinematic ceiling,
+    4 of 5 wide draws), so that a campaign spends its episodes on tasks
+    the arms can do. Each episode draws from its seed."""
 
     kind: str = "default"
     offset_m: list[float] = dc.field(default_factory=lambda: [0.10, 0.30])
@@ -372,6 +375,7 @@ class CampaignConfig:
     head_shift_m: float = 0.10
     head_turn_deg: float = 5.0
     focal_scale: list[float] = dc.field(default_factory=lambda: [0.8, 1.2])
+    feasible_only: bool = False
 
 
 @dc.dataclass

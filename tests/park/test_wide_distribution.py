@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from push_servo.park.campaign import campaign_scenario
+from push_servo.park.ceiling import ideal_episode
 from push_servo.park.fair_setup import HOME_MARKERS, footprint, setup_problem
 from push_servo.park.wide_distribution import RANGES
 from push_servo.scene.scenario import CampaignConfig, Scenario
@@ -130,3 +131,25 @@ def test_the_checks_name_what_they_refuse(draws):
         focal_px=20 * scenario.stereo_head.focal_px,
     )
     assert setup_problem(scenario=narrow) == "a feature out of view"
+
+
+def test_feasible_only_redraws_what_ideal_pushers_cannot_park():
+    """campaign.feasible_only: the wide draw of seed 901 is a task that
+    ideal pushers with the arms' reach cannot park (park.ceiling: the
+    planner refuses it); with the option it is redrawn, counted under
+    its reason, and the task drawn instead is one they park."""
+    plain_base, feasible_base = Scenario(), Scenario()
+    plain_base.campaign = CampaignConfig(kind="wide")
+    feasible_base.campaign = CampaignConfig(kind="wide", feasible_only=True)
+    plain, plain_drawn = campaign_scenario(seed=901, base=plain_base)
+    dut, drawn = campaign_scenario(seed=901, base=feasible_base)
+    assert not ideal_episode(scenario=plain).parked
+    assert not any(k.startswith("beyond") for k in plain_drawn["redrawn"])
+    beyond = {
+        k: v for k, v in drawn["redrawn"].items() if k.startswith("beyond")
+    }
+    assert sum(beyond.values()) >= 1
+    assert drawn["redraws"] == sum(drawn["redrawn"].values())
+    ideal = ideal_episode(scenario=dut)
+    assert ideal.parked and drawn["ideal_moves"] == ideal.moves
+    assert dut.box != plain.box

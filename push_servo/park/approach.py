@@ -39,7 +39,7 @@ from push_servo.park.phases import (
     target_in_view,
 )
 from push_servo.park.planner import Refused, plan
-from push_servo.park.reach import reach_test
+from push_servo.park.reach import levelled_bases, reach_test
 from push_servo.park.still_box import still_plane
 from push_servo.park.top_plane import Plane
 from push_servo.pushing.plan import refused_plan
@@ -115,7 +115,9 @@ def wait_step(
         within_reach=None
         if frame.bases is None
         else reach_test(
-            bases=frame.bases,
+            bases=levelled_bases(
+                bases=frame.bases, X_WB=models.X_WB, n_Cl=plane.n
+            ),
             rig=models.rig,
             plane=plane,
             height=models.push_height,

@@ -24,6 +24,9 @@ calibration, from what each arm's servo has (P2 sec. II-III):
   corrects that way's shear in the nominal rig's reconstruction
   (``sheared_bases``), and a point's way from the marker is taken back
   into the base frame through the corrected map;
+- the rotation itself is taken from the image when the plan is made
+  (``levelled_bases``): the top plane's normal is the world's up and the
+  way between the markers is known in the cell;
 - ``reach_test`` lifts left-image pixels onto the box's top plane and
   raises them to the markers' push height (``top_plane.point_above``, as
   the waypoints are made) and asks that each be within ``MAX_REACH`` of
@@ -127,6 +130,58 @@ def sheared_bases(*, bases: Sequence[ArmBase], X_WB) -> tuple:
             return tuple(bases)
         out.append(dc.replace(bases[i], A_ClB=A + np.outer(d - A @ w, w) / ww))
     return tuple(out)
+
+
+def _frame(a, b) -> np.ndarray:
+    """The right-handed orthonormal frame with first axis along ``a`` and
+    ``b`` in the plane of the first two (columns)."""
+    t1 = a / np.linalg.norm(a)
+    t2 = np.cross(t1, b)
+    t2 /= np.linalg.norm(t2)
+    return np.column_stack([t1, t2, np.cross(t1, t2)])
+
+
+def levelled_bases(*, bases: Sequence[ArmBase], X_WB, n_Cl) -> tuple:
+    """Two arms' bases with each rotation taken from what the image
+    shows now rather than from the servo's estimate: the rotation that
+    carries the world's up, in the base frame (the cell's layout
+    ``X_WB``: the table is level), onto the top plane's normal ``n_Cl``
+    (nominal reconstruction, left camera frame), and the way between the
+    two markers in the base frame (forward kinematics and the layout) as
+    near as it can onto their triangulated way (TRIAD, the normal kept
+    exactly); then ``sheared_bases``.
+
+    Why: the online estimate ``R_ClB`` (P2 eq. 15) is the rough prior
+    until the arm has moved, and stale for a while after the head moves
+    (wide seed 1003: a 7 deg head move at 5.8 s and the re-plan refused,
+    every contact off by the turn). Both ways are measured in the same
+    sheared reconstruction as the points whose reach is asked, so the
+    rotation they give is consistent with it: over the table, the reach's
+    95th-percentile error is no larger than with the true rotation
+    (``tests/park/test_park_reach.py``). Other than two arms with their
+    layout: the bases as they are; a normal or a point that is not
+    finite, or markers nearer than ``MIN_MARKER_SPAN``: ``sheared_bases``
+    of the bases as they are."""
+    n_Cl = np.asarray(n_Cl, float)
+    if len(bases) != 2 or len(X_WB) != 2:
+        return tuple(bases)
+    if not np.all(np.isfinite(n_Cl)):
+        return sheared_bases(bases=bases, X_WB=X_WB)
+    out = []
+    for i, j in ((0, 1), (1, 0)):
+        X_BiBj = X_WB[i].inverse() @ X_WB[j]
+        w = bases[i].p_BT - X_BiBj @ bases[j].p_BT
+        d = bases[i].p_ClT - bases[j].p_ClT
+        up = X_WB[i].rotation().inverse() @ np.array([0.0, 0.0, 1.0])
+        if (
+            float(w @ w) < MIN_MARKER_SPAN**2
+            or not np.all(np.isfinite(d))
+            or np.linalg.norm(np.cross(n_Cl, d)) < 1e-9
+        ):
+            return sheared_bases(bases=bases, X_WB=X_WB)
+        R = _frame(n_Cl, d) @ _frame(up, w).T
+        out.append(dc.replace(bases[i], A_ClB=R))
+    return sheared_bases(bases=out, X_WB=X_WB)
 
 
 def horizontal_reach(*, base: ArmBase, p_Cl) -> np.ndarray:

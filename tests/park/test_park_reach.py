@@ -18,6 +18,7 @@ from push_servo.park.reach import (
     ArmBase,
     arm_base,
     horizontal_reach,
+    levelled_bases,
     reach_test,
     sheared_bases,
 )
@@ -366,3 +367,125 @@ def test_a_bad_marker_point_leaves_the_bases_alone(bad):
     dut = sheared_bases(bases=bases, X_WB=X_WB)
     for before, after in zip(bases, dut, strict=True):
         np.testing.assert_array_equal(after.A_ClB, before.A_ClB)
+
+
+def _levelled_errors(*, position, baseline, focal, error, stale_deg, draws=20):
+    """As ``_reach_errors``, with the top plane of a 0.4 x 0.3 m box
+    0.15 m high fitted in the nominal rig: the reach errors of
+    ``sheared_bases`` with the exact rotation, with the rotation off by
+    ``stale_deg`` about a random axis (a prior, or an estimate from
+    before a head move), and of ``levelled_bases`` (which reads neither)."""
+    scenario = Scenario()
+    camera = copy.copy(scenario.stereo_head.camera)
+    camera.width, camera.height = 1024, 768
+    head = StereoHeadConfig(
+        position=position,
+        look_at=[0.55, 0.0, 0.1],
+        baseline=baseline,
+        focal_px=focal,
+        camera=camera,
+    )
+    X_LW = stereo_camera_poses(config=head)[0].inverse()
+    rig = true_rig(config=head)
+    X_WB, p_WT = _two_arm_cell()
+    top = np.array(
+        [[0.8, 0.15, 0.15], [0.4, 0.15, 0.15], [0.4, -0.15, 0.15]]
+        + [[0.8, -0.15, 0.15]]
+    )
+    rng = np.random.default_rng(RNG_SEED)
+    errors = ([], [], [])
+    for _ in range(draws):
+        nominal = perturb_rig(
+            rig=rig, error=error, rng=rng, principal_point_error=error / 5
+        )
+
+        def seen(p_W, nominal=nominal):
+            uv_l, uv_r = project_points(rig=rig, p_ClQ=(X_LW @ p_W.T).T)
+            return triangulate_points(rig=nominal, uv_l=uv_l, uv_r=uv_r)
+
+        uv_l, uv_r = project_points(rig=rig, p_ClQ=(X_LW @ top.T).T)
+        plane, _ = fit_top_plane(
+            rig=nominal, corners_left=uv_l, corners_right=uv_r
+        )
+        off = RotationMatrix(
+            AngleAxis(math.radians(stale_deg), _unit(rng))
+        ).matrix()
+        p_ClT = seen(p_WT)
+        p_W = np.column_stack(
+            [
+                rng.uniform(0.35, 0.9, 40),
+                rng.uniform(-0.35, 0.35, 40),
+                rng.uniform(0.15, 0.3, 40),
+            ]
+        )
+        p_Cl = seen(p_W)
+        for k, tilt in enumerate((np.eye(3), off, off)):
+            bases = [
+                arm_base(
+                    p_ClT=p_ClT[i],
+                    R_ClB=tilt @ (X_LW @ X_WB[i]).rotation().matrix(),
+                    p_BT=X_WB[i].inverse() @ p_WT[i],
+                )
+                for i in range(2)
+            ]
+            if k < 2:
+                b = sheared_bases(bases=bases, X_WB=X_WB)
+            else:
+                b = levelled_bases(bases=bases, X_WB=X_WB, n_Cl=plane.n)
+            for i in range(2):
+                truth = np.hypot(*(p_W[:, :2] - X_WB[i].translation()[:2]).T)
+                reach = horizontal_reach(base=b[i], p_Cl=p_Cl)
+                errors[k].extend(np.abs(reach - truth))
+    return tuple(np.array(e) for e in errors)
+
+
+def _unit(rng):
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+@pytest.mark.parametrize(
+    "position, baseline, focal, error",
+    [
+        ([2.6, 0.6, 1.9], 0.14, 1700.0, 0.10),  # far, as wide seed 1003
+        ([2.9, 0.0, 1.2], 0.10, 1500.0, 0.10),  # far and low
+        ([1.3, 0.0, 1.35], 0.15, 826.0, 0.05),  # the shipped head
+    ],
+)
+def test_the_level_table_and_the_markers_give_the_rotation(
+    position, baseline, focal, error
+):
+    """levelled_bases takes each base's rotation from the top plane's
+    normal (the world's up) and the way between the markers: with the
+    servo's rotation 20 deg off (the wide prior's largest, or an estimate
+    from before a head move) its reach errors are within 20 % (median)
+    and 5 % (95th percentile) of those of the exact rotation, and its
+    95th percentile under the stale rotation's by a third or more.
+    Measured (median / 95th percentile, m; exact, stale, levelled): 2.6 m
+    0.043 / 0.205, 0.043 / 0.286, 0.042 / 0.138; 2.9 m 0.049 / 0.256,
+    0.068 / 1.080, 0.053 / 0.200; shipped 0.012 / 0.052, 0.026 / 0.097,
+    0.013 / 0.054."""
+    exact, stale, dut = _levelled_errors(
+        position=position,
+        baseline=baseline,
+        focal=focal,
+        error=error,
+        stale_deg=20.0,
+    )
+    assert np.median(dut) < 1.2 * np.median(exact)
+    assert np.percentile(dut, 95) < 1.05 * np.percentile(exact, 95)
+    assert np.percentile(dut, 95) < np.percentile(stale, 95) / 1.3
+
+
+def test_an_exact_rig_gives_the_exact_level_rotation():
+    """With the nominal rig exact the levelled reach is the true reach."""
+    exact, _, dut = _levelled_errors(
+        position=[2.6, 0.6, 1.9],
+        baseline=0.14,
+        focal=1700.0,
+        error=0.0,
+        stale_deg=20.0,
+        draws=2,
+    )
+    assert exact.max() < 1e-9
+    assert dut.max() < 1e-9

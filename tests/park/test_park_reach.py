@@ -253,11 +253,24 @@ def test_the_other_marker_maps_the_way_between_the_markers():
         np.testing.assert_array_equal(dut[i].p_ClT, p_ClT[i])
 
 
-def _reach_errors(*, position, baseline, focal, error, draws=20):
+HEADS = [
+    ([2.6, 0.6, 1.9], 0.14, 1700.0, 0.10),  # far, as wide seed 1003
+    ([2.9, 0.0, 1.2], 0.10, 1500.0, 0.10),  # far and low
+    ([1.3, 0.0, 1.35], 0.15, 826.0, 0.05),  # the shipped head
+]
+"""Head positions, baselines (m), focal lengths (px) and rig errors of
+the reach-error tests."""
+
+
+def _reach_errors(*, position, baseline, focal, error, draws=20, stale_deg=0.0):
     """|estimated - true| horizontal reach (m) of 40 points over the
     table per draw of the nominal rig (``perturb_rig`` as the scenario
     draws it), the rotation estimate exact: from the rotation alone, and
-    with ``sheared_bases``."""
+    with ``sheared_bases``. With ``stale_deg``, also with the rotation
+    off by that about a random axis (a prior, or an estimate from before
+    a head move), through ``sheared_bases`` and through
+    ``levelled_bases`` (which reads no rotation; the top plane of a
+    0.4 x 0.3 m box 0.15 m high fitted in the nominal rig)."""
     scenario = Scenario()
     camera = copy.copy(scenario.stereo_head.camera)
     camera.width, camera.height = 1024, 768
@@ -271,8 +284,12 @@ def _reach_errors(*, position, baseline, focal, error, draws=20):
     X_LW = stereo_camera_poses(config=head)[0].inverse()
     rig = true_rig(config=head)
     X_WB, p_WT = _two_arm_cell()
+    top = np.array(
+        [[0.8, 0.15, 0.15], [0.4, 0.15, 0.15], [0.4, -0.15, 0.15]]
+        + [[0.8, -0.15, 0.15]]
+    )
     rng = np.random.default_rng(RNG_SEED)
-    errors = ([], [])
+    errors = ([], [], [], [])
     for _ in range(draws):
         nominal = perturb_rig(
             rig=rig, error=error, rng=rng, principal_point_error=error / 5
@@ -282,15 +299,11 @@ def _reach_errors(*, position, baseline, focal, error, draws=20):
             uv_l, uv_r = project_points(rig=rig, p_ClQ=(X_LW @ p_W.T).T)
             return triangulate_points(rig=nominal, uv_l=uv_l, uv_r=uv_r)
 
+        tilts = [np.eye(3), np.eye(3)]
+        if stale_deg:
+            off = AngleAxis(math.radians(stale_deg), _unit(rng))
+            tilts += [RotationMatrix(off).matrix()] * 2
         p_ClT = seen(p_WT)
-        bases = [
-            arm_base(
-                p_ClT=p_ClT[i],
-                R_ClB=(X_LW @ X_WB[i]).rotation().matrix(),
-                p_BT=X_WB[i].inverse() @ p_WT[i],
-            )
-            for i in range(2)
-        ]
         p_W = np.column_stack(
             [
                 rng.uniform(0.35, 0.9, 40),
@@ -299,22 +312,33 @@ def _reach_errors(*, position, baseline, focal, error, draws=20):
             ]
         )
         p_Cl = seen(p_W)
-        for k, b in enumerate((bases, sheared_bases(bases=bases, X_WB=X_WB))):
+        uv_l, uv_r = project_points(rig=rig, p_ClQ=(X_LW @ top.T).T)
+        plane, _ = fit_top_plane(
+            rig=nominal, corners_left=uv_l, corners_right=uv_r
+        )
+        for k, tilt in enumerate(tilts):
+            bases = [
+                arm_base(
+                    p_ClT=p_ClT[i],
+                    R_ClB=tilt @ (X_LW @ X_WB[i]).rotation().matrix(),
+                    p_BT=X_WB[i].inverse() @ p_WT[i],
+                )
+                for i in range(2)
+            ]
+            b = (
+                bases,
+                sheared_bases(bases=bases, X_WB=X_WB),
+                sheared_bases(bases=bases, X_WB=X_WB),
+                levelled_bases(bases=bases, X_WB=X_WB, n_Cl=plane.n),
+            )[k]
             for i in range(2):
                 truth = np.hypot(*(p_W[:, :2] - X_WB[i].translation()[:2]).T)
                 reach = horizontal_reach(base=b[i], p_Cl=p_Cl)
                 errors[k].extend(np.abs(reach - truth))
-    return np.array(errors[0]), np.array(errors[1])
+    return tuple(np.array(e) for e in errors if e)
 
 
-@pytest.mark.parametrize(
-    "position, baseline, focal, error",
-    [
-        ([2.6, 0.6, 1.9], 0.14, 1700.0, 0.10),  # far, as wide seed 1003
-        ([2.9, 0.0, 1.2], 0.10, 1500.0, 0.10),  # far and low
-        ([1.3, 0.0, 1.35], 0.15, 826.0, 0.05),  # the shipped head
-    ],
-)
+@pytest.mark.parametrize("position, baseline, focal, error", HEADS)
 def test_the_other_marker_takes_out_the_rigs_shear(
     position, baseline, focal, error
 ):
@@ -369,89 +393,12 @@ def test_a_bad_marker_point_leaves_the_bases_alone(bad):
         np.testing.assert_array_equal(after.A_ClB, before.A_ClB)
 
 
-def _levelled_errors(*, position, baseline, focal, error, stale_deg, draws=20):
-    """As ``_reach_errors``, with the top plane of a 0.4 x 0.3 m box
-    0.15 m high fitted in the nominal rig: the reach errors of
-    ``sheared_bases`` with the exact rotation, with the rotation off by
-    ``stale_deg`` about a random axis (a prior, or an estimate from
-    before a head move), and of ``levelled_bases`` (which reads neither)."""
-    scenario = Scenario()
-    camera = copy.copy(scenario.stereo_head.camera)
-    camera.width, camera.height = 1024, 768
-    head = StereoHeadConfig(
-        position=position,
-        look_at=[0.55, 0.0, 0.1],
-        baseline=baseline,
-        focal_px=focal,
-        camera=camera,
-    )
-    X_LW = stereo_camera_poses(config=head)[0].inverse()
-    rig = true_rig(config=head)
-    X_WB, p_WT = _two_arm_cell()
-    top = np.array(
-        [[0.8, 0.15, 0.15], [0.4, 0.15, 0.15], [0.4, -0.15, 0.15]]
-        + [[0.8, -0.15, 0.15]]
-    )
-    rng = np.random.default_rng(RNG_SEED)
-    errors = ([], [], [])
-    for _ in range(draws):
-        nominal = perturb_rig(
-            rig=rig, error=error, rng=rng, principal_point_error=error / 5
-        )
-
-        def seen(p_W, nominal=nominal):
-            uv_l, uv_r = project_points(rig=rig, p_ClQ=(X_LW @ p_W.T).T)
-            return triangulate_points(rig=nominal, uv_l=uv_l, uv_r=uv_r)
-
-        uv_l, uv_r = project_points(rig=rig, p_ClQ=(X_LW @ top.T).T)
-        plane, _ = fit_top_plane(
-            rig=nominal, corners_left=uv_l, corners_right=uv_r
-        )
-        off = RotationMatrix(
-            AngleAxis(math.radians(stale_deg), _unit(rng))
-        ).matrix()
-        p_ClT = seen(p_WT)
-        p_W = np.column_stack(
-            [
-                rng.uniform(0.35, 0.9, 40),
-                rng.uniform(-0.35, 0.35, 40),
-                rng.uniform(0.15, 0.3, 40),
-            ]
-        )
-        p_Cl = seen(p_W)
-        for k, tilt in enumerate((np.eye(3), off, off)):
-            bases = [
-                arm_base(
-                    p_ClT=p_ClT[i],
-                    R_ClB=tilt @ (X_LW @ X_WB[i]).rotation().matrix(),
-                    p_BT=X_WB[i].inverse() @ p_WT[i],
-                )
-                for i in range(2)
-            ]
-            if k < 2:
-                b = sheared_bases(bases=bases, X_WB=X_WB)
-            else:
-                b = levelled_bases(bases=bases, X_WB=X_WB, n_Cl=plane.n)
-            for i in range(2):
-                truth = np.hypot(*(p_W[:, :2] - X_WB[i].translation()[:2]).T)
-                reach = horizontal_reach(base=b[i], p_Cl=p_Cl)
-                errors[k].extend(np.abs(reach - truth))
-    return tuple(np.array(e) for e in errors)
-
-
 def _unit(rng):
     v = rng.normal(size=3)
     return v / np.linalg.norm(v)
 
 
-@pytest.mark.parametrize(
-    "position, baseline, focal, error",
-    [
-        ([2.6, 0.6, 1.9], 0.14, 1700.0, 0.10),  # far, as wide seed 1003
-        ([2.9, 0.0, 1.2], 0.10, 1500.0, 0.10),  # far and low
-        ([1.3, 0.0, 1.35], 0.15, 826.0, 0.05),  # the shipped head
-    ],
-)
+@pytest.mark.parametrize("position, baseline, focal, error", HEADS)
 def test_the_level_table_and_the_markers_give_the_rotation(
     position, baseline, focal, error
 ):
@@ -465,7 +412,7 @@ def test_the_level_table_and_the_markers_give_the_rotation(
     0.043 / 0.205, 0.043 / 0.286, 0.042 / 0.138; 2.9 m 0.049 / 0.256,
     0.068 / 1.080, 0.053 / 0.200; shipped 0.012 / 0.052, 0.026 / 0.097,
     0.013 / 0.054."""
-    exact, stale, dut = _levelled_errors(
+    _, exact, stale, dut = _reach_errors(
         position=position,
         baseline=baseline,
         focal=focal,
@@ -479,7 +426,7 @@ def test_the_level_table_and_the_markers_give_the_rotation(
 
 def test_an_exact_rig_gives_the_exact_level_rotation():
     """With the nominal rig exact the levelled reach is the true reach."""
-    exact, _, dut = _levelled_errors(
+    _, exact, _, dut = _reach_errors(
         position=[2.6, 0.6, 1.9],
         baseline=0.14,
         focal=1700.0,

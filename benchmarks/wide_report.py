@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from push_servo.campaign.outputs import in_ceiling
+
 FACTORS = {
     "head elevation (deg)": lambda d: d["head_elevation_deg"],
     "head distance (m)": lambda d: d["head_distance_m"],
@@ -54,8 +56,7 @@ def failure_table(reports: list[dict]) -> str:
         if r.get("success"):
             continue
         reason = r.get("failure_reason") or r.get("error") or "unknown"
-        ideal = r.get("ideal")
-        if ideal and not ideal["parked"]:  # The kinematic ceiling's.
+        if in_ceiling(r):  # The kinematic ceiling's.
             reason = f"beyond ideal pushers ({reason})"
         classes[reason] += 1
         example.setdefault(reason, r["seed"])

@@ -46,7 +46,7 @@ def summarize(reports: list[dict]) -> dict:
     errors = [r for r in reports if "error" in r]
     ran = [r for r in reports if "error" not in r]
     ok = [r for r in ran if r["success"]]
-    ceiling = [r["seed"] for r in ran if _in_ceiling(r)]
+    ceiling = [r["seed"] for r in ran if in_ceiling(r)]
     return {
         "episodes": len(reports),
         "seeds_done": [r["seed"] for r in reports],
@@ -82,7 +82,7 @@ def summarize(reports: list[dict]) -> dict:
                     "converges"
                 ],
                 "ceiling": (r.get("ideal") or {}).get("reason")
-                if _in_ceiling(r)
+                if in_ceiling(r)
                 else None,
             }
             for r in ran
@@ -94,7 +94,7 @@ def summarize(reports: list[dict]) -> dict:
     }
 
 
-def _in_ceiling(report: dict) -> bool:
+def in_ceiling(report: dict) -> bool:
     """Whether even ideal pushers cannot park the episode's task."""
     ideal = report.get("ideal")
     return bool(ideal) and not ideal["parked"]

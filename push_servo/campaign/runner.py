@@ -158,10 +158,11 @@ def episode_line(report: dict) -> str:
 
 
 def _ceiling_note(report: dict) -> str:
-    ideal = report.get("ideal")
-    if not ideal or ideal["parked"]:
+    from push_servo.campaign.outputs import in_ceiling
+
+    if not in_ceiling(report):
         return ""
-    return f" [ceiling: {ideal['reason']}]"
+    return f" [ceiling: {report['ideal']['reason']}]"
 
 
 def _ignore_sigint():

@@ -82,6 +82,21 @@ def _move(state, arm, *, frame, setup, behind, height, speed, start=None):
     )
 
 
+def next_move(*, inputs: dict, turned: bool, turns_in_a_row: int):
+    """The planner's move (``planner.plan`` of ``inputs``): no turn first
+    right after a turn, unless no push is feasible from there and fewer
+    than ``MAX_TURNS_IN_A_ROW`` turns have been made since the last push.
+    """
+    move = plan(**inputs, may_turn=not turned)
+    if (
+        isinstance(move, Refused)
+        and turned
+        and turns_in_a_row < MAX_TURNS_IN_A_ROW
+    ):
+        move = plan(**inputs, may_turn=True)  # No push from here: turn.
+    return move
+
+
 def wait_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
@@ -123,13 +138,9 @@ def wait_step(
             height=models.push_height,
         ),
     )
-    move = plan(**inputs, may_turn=not state.turned)
-    if (
-        isinstance(move, Refused)
-        and state.turned
-        and state.turns_in_a_row < MAX_TURNS_IN_A_ROW
-    ):
-        move = plan(**inputs, may_turn=True)  # No push from here: turn.
+    move = next_move(
+        inputs=inputs, turned=state.turned, turns_in_a_row=state.turns_in_a_row
+    )
     if isinstance(move, Refused):
         state.plan = refused_plan()
         state.outcome = Outcome.REFUSED

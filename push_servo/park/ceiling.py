@@ -23,17 +23,21 @@ import math
 
 import numpy as np
 
-from push_servo.park.approach import MAX_TURNS_IN_A_ROW
-from push_servo.park.fair_setup import HOME_MARKERS
+from push_servo.park.approach import next_move
+from push_servo.park.fair_setup import HOME_MARKERS, footprint
 from push_servo.park.phases import polar_gains
-from push_servo.park.planner import Refused, plan
+from push_servo.park.planner import Refused
 from push_servo.perception.projection import project_points
 from push_servo.pushing.box_rotation import turned_corners
 from push_servo.pushing.polar_state import (
     canonical_corners,
     object_homography,
 )
-from push_servo.pushing.push_prediction import corners_at
+from push_servo.pushing.push_prediction import (
+    corners_at,
+    predict_push,
+    predicted_error,
+)
 from push_servo.scene.scenario import Scenario
 from push_servo.scene.stereo_head import (
     camera_configs,
@@ -55,7 +59,9 @@ POSITION_TOL, YAW_TOL_DEG = 0.01, 2.0
 class IdealEpisode:
     """The outcome of ``ideal_episode``: whether the box ends parked,
     after how many ``moves`` (of which ``turns``), the final errors
-    (m, deg) and, when it is not parked, ``reason``."""
+    (m, deg) and, when it is not parked, ``reason`` and its ``kind``
+    without the move count: "refused", "no progress" or "too many
+    moves"."""
 
     parked: bool
     moves: int
@@ -63,6 +69,7 @@ class IdealEpisode:
     position_error: float
     yaw_error_deg: float
     reason: str = ""
+    kind: str = ""
 
 
 class _Camera:
@@ -92,9 +99,7 @@ class _Camera:
 def top_corners_W(*, size, pose) -> np.ndarray:
     """(4, 3) the box top's corners at ``pose`` = (x, y, yaw_deg), in the
     object-fixed order of ``canonical_corners``."""
-    c, s = math.cos(math.radians(pose[2])), math.sin(math.radians(pose[2]))
-    xy = canonical_corners(size=size[:2]) @ np.array([[c, s], [-s, c]])
-    return np.c_[xy + np.asarray(pose[:2], float), np.full(4, size[2])]
+    return np.c_[footprint(size=size[:2], pose=pose), np.full(4, size[2])]
 
 
 def pose_of(*, xy, size) -> np.ndarray:
@@ -140,7 +145,7 @@ def ideal_episode(
     moves = turns = turns_in_a_row = 0
     turned = False
 
-    def result(reason=""):
+    def result(kind="", reason=""):
         position, yaw = _errors(pose, box.goal)
         parked = position < POSITION_TOL and abs(yaw) < YAW_TOL_DEG
         return IdealEpisode(
@@ -150,6 +155,7 @@ def ideal_episode(
             position_error=position,
             yaw_error_deg=yaw,
             reason="" if parked else reason,
+            kind="" if parked else kind,
         )
 
     while moves < max_moves:
@@ -166,15 +172,12 @@ def ideal_episode(
             config=config,
             within_reach=None if reach is None else within_reach,
         )
-        move = plan(**inputs, may_turn=not turned)
-        if (
-            isinstance(move, Refused)
-            and turned
-            and turns_in_a_row < MAX_TURNS_IN_A_ROW
-        ):
-            move = plan(**inputs, may_turn=True)
+        move = next_move(
+            inputs=inputs, turned=turned, turns_in_a_row=turns_in_a_row
+        )
         if isinstance(move, Refused):
-            return result(f"refused after {moves} moves: {move.reason}")
+            reason = f"refused after {moves} moves: {move.reason}"
+            return result("refused", reason)
         moves += 1
         H_IO = inputs["H_IO"]
         if move.turn is not None:
@@ -192,18 +195,9 @@ def ideal_episode(
         turned, turns_in_a_row = False, 0
         after = _errors(pose, box.goal)
         if _cost(after) >= _cost(before) - 1e-4:
-            return result(f"a push made no progress (move {moves})")
-    return result(f"not parked in {max_moves} moves")
-
-
-def ceiling_class(reason: str) -> str:
-    """The kind of an ``IdealEpisode.reason``, without its move count:
-    "refused", "no progress" or "too many moves"."""
-    if reason.startswith("refused"):
-        return "refused"
-    if reason.startswith("a push made no progress"):
-        return "no progress"
-    return "too many moves"
+            reason = f"a push made no progress (move {moves})"
+            return result("no progress", reason)
+    return result("too many moves", f"not parked in {max_moves} moves")
 
 
 def ideal_report(*, scenario: Scenario) -> dict:
@@ -213,13 +207,15 @@ def ideal_report(*, scenario: Scenario) -> dict:
 
 def _cost(errors) -> float:
     position, yaw = errors
-    return position + 0.1 * math.radians(abs(yaw))
+    return predicted_error(position_error=position, yaw_error_deg=yaw)
 
 
 def _final_pose(*, move, inputs, config) -> np.ndarray:
-    """Where the push's rollout ends (object frame of the push's start)."""
-    from push_servo.pushing.push_prediction import predict_push
-
+    """Where the push's rollout ends (object frame of the push's start):
+    the planner's own (``Move.final_pose``), or rolled out here for a
+    push the planner did not roll out."""
+    if move.final_pose is not None:
+        return move.final_pose
     prediction = predict_push(
         corners=inputs["corners"],
         target_corners=inputs["target_corners"],

@@ -93,12 +93,15 @@ class Move:
     ``prediction`` is the rollout's verdict ``[converges, position error
     (m), yaw error (deg), time (s)]`` (NaN when no rollout converged nor
     ran). ``pushers[i]``: the pushing point (0 left, 1 right) of arm ``i``.
+    ``final_pose``: where that rollout ends, ``(x, y, yaw)`` in the frame
+    of the box now (m, rad), for a push from here; None otherwise.
     """
 
     push: PushPlan
     prediction: np.ndarray
     pushers: tuple[int, int]
     turn: TurnPlan | None = None
+    final_pose: np.ndarray | None = None
 
 
 @dc.dataclass(frozen=True)
@@ -407,10 +410,11 @@ def plan(
         y_obj = choice.y_obj
         p_obj = np.stack([choice.pushing.p_left, choice.pushing.p_right])
         prediction = np.full(4, math.nan)
-        turn = None
+        turn = final_pose = None
         if predicted is not None:
             y_obj, p_obj = predicted.y_obj, predicted.pushing_obj
             prediction = _verdict(predicted.prediction)
+            final_pose = predicted.prediction.final_pose
             if config.turn_first and may_turn:
                 turn = plan_turn(
                     H_IO=H_IO,
@@ -427,6 +431,7 @@ def plan(
             prediction=prediction,
             pushers=assign_pushers(H_IO=H_IO, p_obj=p_obj, p_arms=p_arms),
             turn=turn,
+            final_pose=final_pose,
         )
         if turn is not None or prediction[0] > 0.5:
             return move

@@ -37,7 +37,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 
-from push_servo.park.ceiling import ceiling_class, ideal_episode
+from push_servo.park.ceiling import ideal_episode
 from push_servo.park.fair_setup import HOME_MARKERS, footprint, setup_problem
 from push_servo.scene.scenario import (
     CampaignConfig,
@@ -311,7 +311,7 @@ def draw_wide(
         if config.feasible_only:
             ideal = ideal_episode(scenario=scenario)
             if not ideal.parked:
-                count(f"beyond ideal pushers: {ceiling_class(ideal.reason)}")
+                count(f"beyond ideal pushers: {ideal.kind}")
                 continue
             faults.update(ideal_moves=ideal.moves, ideal_turns=ideal.turns)
         faults.update(

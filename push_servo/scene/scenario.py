@@ -365,7 +365,7 @@ class CampaignConfig:
     (``park.wide_distribution.WideRanges``; the other fields are unused);
     with ``feasible_only`` it also redraws a task that ideal pushers with
     the arms' reach cannot park (``park.ceiling``: the kinematic ceiling,
-    4 of 5 wide draws), so that a campaign spends its episodes on tasks
+    79 of 103 wide draws), so that a campaign spends its episodes on tasks
     the arms can do. Each episode draws from its seed."""
 
     kind: str = "default"

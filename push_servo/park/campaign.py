@@ -137,9 +137,9 @@ def failure_reason(report: dict) -> str | None:
     """Why an episode failed (None if it succeeded), from its report.
 
     What only ground truth shows comes first (a collision, a tipped box),
-    then the supervisor's own outcome when it ended the episode, then what
-    the report tells of an episode that ran out of time or ended parked in
-    the image but not on the table.
+    then the supervisor's own outcome when it ended the episode, a timeout
+    when ``max_time`` cut it off, then what the report tells of an episode
+    that ended parked in the image but not on the table.
     """
     if report["success"]:
         return None
@@ -159,6 +159,11 @@ def failure_reason(report: dict) -> str | None:
         return "features lost: the box or a marker never seen in both images"
     if not report.get("planned", True):
         return "unpushable: no feasible push direction (planner refused)"
+    if outcome == OUTCOME_TEXT[Outcome.RUNNING]:
+        # Cut off by max_time: no guess from the report (wide feasible
+        # seed 1004 read "features lost" for 1.4 s of occlusion, 17 s
+        # into a push that was still running at 45 s).
+        return f"timeout: still in {report['final_phase']} at the time limit"
     if report["features_lost_s"] > 1.0:
         return "features lost"
     if report["final_phase"] == "TURN":
@@ -168,8 +173,6 @@ def failure_reason(report: dict) -> str | None:
         return "unpushable: the forward-only turn bound (predicted)"
     if report["final_phase"] in ("DONE", "RETREAT"):
         return "slip: parked in the image but not on the table"
-    if outcome == OUTCOME_TEXT[Outcome.RUNNING]:
-        return f"timeout: still in {report['final_phase']} at the time limit"
     return (
         "slip: the box did not follow the law as the rollout did "
         "(predicted to converge)"

@@ -303,7 +303,11 @@ class ParkConfig:
     # Give up (FAILED) if the box and both markers are not all seen by then
     # (s of simulated time).
     wait_timeout: float = 5.0
-    max_time: float = 45.0
+    # A cap, not a budget: the supervisor's watchdogs end every episode
+    # with a named outcome before it (the phases' timeouts, the stall
+    # monitor, the push and turn budgets). Episodes of several moves take
+    # 50-105 s; at 45 s, 8 of 20 wide setups were cut off still running.
+    max_time: float = 120.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0
     # How far (in units of the image distance between the two markers) the

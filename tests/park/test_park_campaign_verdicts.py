@@ -49,6 +49,12 @@ def _report(**changes):
         (dict(final_phase="DONE"), "slip: parked in the image"),
         (dict(), "slip: the box did not follow"),
         (dict(outcome="running"), "timeout: still in PUSH"),
+        (dict(outcome="running", features_lost_s=3.0), "timeout: still in"),
+        (dict(outcome="running", final_phase="TURN"), "timeout: still in T"),
+        (
+            dict(outcome="running", plan_prediction={"converges": False}),
+            "timeout: still in PUSH",
+        ),
         (
             dict(outcome="stalled: the push made no progress"),
             "slip: the box did not follow",

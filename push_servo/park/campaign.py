@@ -10,7 +10,10 @@ distribution ``base.campaign`` names (``CampaignConfig.kind``, one of
   with a yaw offset ``U[-45, 45]`` deg;
 - the stereo head moves by up to 0.1 m (uniform in a ball) and turns by up
   to 5 deg (look-at direction tilted about a random axis, plus a roll of up
-  to 5 deg); the focal length is scaled by ``U[0.8, 1.2]``;
+  to 5 deg); the focal length is scaled by ``U[0.8, 1.2]``; the head is
+  redrawn (``drawn["redraws"]`` counts it) until the detectors see the box
+  top and both markers in both images at t = 0, with the box at its start
+  and at its goal (``fair_setup.detection_problem``, as ``wide`` does);
 - the controller's nominal models are off as configured
   (``ControllerConfig``: 5 % rig, 20 % inertia, 10 deg rotation prior),
   drawn with the scenario's seed.
@@ -27,6 +30,7 @@ import math
 
 import numpy as np
 
+from push_servo.park.fair_setup import detection_problem
 from push_servo.park.phases import OUTCOME_TEXT, Outcome
 from push_servo.park.wide_distribution import draw_wide
 from push_servo.scene.scenario import CampaignConfig, Scenario
@@ -38,6 +42,8 @@ YAW_DEG = _DEFAULT.yaw_deg
 HEAD_SHIFT_M = _DEFAULT.head_shift_m
 HEAD_TURN_DEG = _DEFAULT.head_turn_deg
 FOCAL_SCALE = tuple(_DEFAULT.focal_scale)
+HEAD_REDRAWS = 100
+"""Heads drawn for one ``default`` task before giving up."""
 
 
 def _rotate(v, axis, angle):
@@ -76,7 +82,34 @@ def draw_default(
         gyaw + dyaw,
     ]
     scenario.box = dc.replace(scenario.box, start=start)
-    head = scenario.stereo_head
+    redraws = 0
+    while True:
+        head, drawn_head = _draw_head(rng, head=base.stereo_head, config=config)
+        scenario.stereo_head = head
+        problem = detection_problem(scenario=scenario)
+        if not problem:
+            break
+        redraws += 1
+        if redraws >= HEAD_REDRAWS:
+            raise RuntimeError(
+                f"default: no head in {HEAD_REDRAWS} draws for seed {seed} "
+                f"sees the box and both markers ({problem})"
+            )
+    drawn = {
+        "seed": int(seed),
+        "offset_m": d,
+        "bearing_deg": math.degrees(bearing),
+        "yaw_offset_deg": dyaw,
+        "start": start,
+        **drawn_head,
+        "redraws": redraws,
+    }
+    return scenario, drawn
+
+
+def _draw_head(rng, *, head, config: CampaignConfig):
+    """One head of the ``default`` distribution about ``head`` (module
+    note): the new head and the values drawn."""
     while True:
         shift = rng.uniform(-config.head_shift_m, config.head_shift_m, 3)
         if np.linalg.norm(shift) <= config.head_shift_m:
@@ -89,25 +122,19 @@ def draw_default(
     look_at = position + _rotate(view, axis, turn)
     roll = rng.uniform(-config.head_turn_deg, config.head_turn_deg)
     focal = head.focal_px * rng.uniform(*config.focal_scale)
-    scenario.stereo_head = dc.replace(
+    new = dc.replace(
         head,
         position=position.tolist(),
         look_at=look_at.tolist(),
         roll_deg=head.roll_deg + roll,
         focal_px=focal,
     )
-    drawn = {
-        "seed": int(seed),
-        "offset_m": d,
-        "bearing_deg": math.degrees(bearing),
-        "yaw_offset_deg": dyaw,
-        "start": start,
+    return new, {
         "head_shift_m": float(np.linalg.norm(shift)),
         "head_turn_deg": math.degrees(turn),
         "head_roll_deg": roll,
         "focal_px": focal,
     }
-    return scenario, drawn
 
 
 # campaign.kind -> draw(seed=, base=, config=) -> (scenario, drawn).

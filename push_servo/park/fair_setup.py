@@ -161,10 +161,10 @@ def setup_problem(*, scenario: Scenario, detect: bool = True) -> str:
     problem = _points_in_view(scenario=scenario, points=np.vstack(points))
     if problem or not detect:
         return problem
-    return _detection_problem(scenario=scenario)
+    return detection_problem(scenario=scenario)
 
 
-def _detection_problem(*, scenario: Scenario) -> str:
+def detection_problem(*, scenario: Scenario) -> str:
     """Whether the box top and both markers, with the box at the goal and
     at the start and the arms at home, pass the detectors' rules in both
     images at t = 0 (the projected features' rules, which include a marker

@@ -306,7 +306,8 @@ class ParkConfig:
     # A cap, not a budget: the supervisor's watchdogs end every episode
     # with a named outcome before it (the phases' timeouts, the stall
     # monitor, the push and turn budgets). Episodes of several moves take
-    # 50-105 s; at 45 s, 8 of 20 wide setups were cut off still running.
+    # 50-113 s; at 45 s, 11 of 20 feasible wide setups were cut off still
+    # running.
     max_time: float = 120.0
     retreat: float = 0.06
     arm_side_cone_deg: float = 75.0

@@ -38,7 +38,7 @@ from push_servo.park.phases import (
     SupervisorState,
     target_in_view,
 )
-from push_servo.park.planner import Refused, plan
+from push_servo.park.planner import Refused, at_goal_position, plan
 from push_servo.park.reach import levelled_bases, reach_test
 from push_servo.park.still_box import still_plane
 from push_servo.park.top_plane import Plane
@@ -101,7 +101,9 @@ def wait_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
     """WAIT: plan, fit the top plane and start the first move (DONE when
-    the last move, a turn, left the box parked in the image)."""
+    the last move, a turn, left the box parked in the image: ``rho`` under
+    ``rho_tol_px`` or the box at its goal's position, ``at_goal``, with
+    ``|phi|`` under ``phi_tol_deg``)."""
     state = state.copy()
     models, config = setup.models, setup.config
     # rho and phi do not depend on the push direction.
@@ -113,7 +115,7 @@ def wait_step(
     )
     if (
         state.moves > 0
-        and x[0] < config.rho_tol_px
+        and (x[0] < config.rho_tol_px or at_goal(frame, setup))
         and abs(np.degrees(x[2])) < config.phi_tol_deg
     ):
         state.outcome = Outcome.PARKED  # Parked by the last move.
@@ -167,6 +169,7 @@ def wait_step(
         arm.inward = move.push.y_obj.copy()
     if move.turn is not None:
         state.turning = True
+        state.turn_phi_plan = float(x[2])
         state.turn_phi0 = np.nan
         state.turn_angle = 0.0
         state.turn_sense = move.turn.sense
@@ -347,16 +350,31 @@ def back_off_and_replan(
 def worth_another_move(frame: Frame, setup: Setup) -> bool:
     """Whether the error left after a stalled push is one another move can
     take: ``rho`` above ``terminal_rho_px`` (below it P1's law is already
-    in its last, turning part, and a new approach would end no nearer) or
-    ``|phi|`` above twice ``turn_tol_deg`` (a turn in place can take it).
+    in its last, turning part, and a new approach would end no nearer),
+    ``|phi|`` above twice ``turn_tol_deg`` (a turn in place can take it),
+    or, at the goal's position (``at_goal``), ``|phi|`` above
+    ``phi_tol_deg`` (the planner's final turn takes it).
     """
     config = setup.config
     x = frame.polar_state
     if not np.all(np.isfinite(x)):
         return False
+    phi_deg = abs(np.degrees(float(x[2])))
     return (
         float(x[0]) > config.terminal_rho_px
-        or abs(np.degrees(float(x[2]))) > 2.0 * config.turn_tol_deg
+        or phi_deg > 2.0 * config.turn_tol_deg
+        or (phi_deg > config.phi_tol_deg and at_goal(frame, setup))
+    )
+
+
+def at_goal(frame: Frame, setup: Setup) -> bool:
+    """Whether the box stands at its goal's position in this frame
+    (``planner.at_goal_position``: what is left is its heading)."""
+    return at_goal_position(
+        H_IO=frame.H_IO,
+        target_corners=target_in_view(
+            models=setup.models, transfer=frame.transfer
+        ),
     )
 
 

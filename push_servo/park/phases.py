@@ -217,7 +217,8 @@ class SupervisorState:
 
     Turn first: ``turning`` while it is under way, ``turned`` once done,
     ``turns_in_a_row`` since the last push, its ``turn_sense`` (+1 / -1,
-    object frame), ``turn_phi0`` (phi_bar at its start), ``turn_H0`` and
+    object frame), ``turn_phi_plan`` (phi_bar when it was planned),
+    ``turn_phi0`` (phi_bar at its start), ``turn_H0`` and
     ``turn_T0`` (the top face's homography and the target transfer at
     contact), ``turn_angle`` (commanded), the
     planned ``turn_target`` (rad) and ``turn_slope`` (the sign of
@@ -253,6 +254,7 @@ class SupervisorState:
     turning: bool = _scalar(bool, False)
     turned: bool = _scalar(bool, False)
     turn_sense: int = _scalar(int)
+    turn_phi_plan: float = _scalar()
     turn_phi0: float = _scalar()
     turn_H0: np.ndarray = _vector((3, 3))
     turn_T0: np.ndarray = _vector((3, 3))

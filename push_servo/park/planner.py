@@ -3,6 +3,10 @@
 ``plan`` is a pure function of the image (the box's corners, the target
 corners, the arms' markers) and the nominal box size:
 
+0. A box at its goal's position (``AT_GOAL_M``, measured in the top
+   face's metric coordinates) with its heading off is turned in place to
+   the goal heading (``search_turn``'s first candidate), or refused: no
+   push (``_final_turn``).
 1. The push direction of least Lyapunov cost among the pushable directions
    (P1 sec. 4, eq. 55-59, ``choose_push_direction``) whose pushed face
    looks towards the arms, with the pushing points of sec. 5 (eq. 58-61),
@@ -44,6 +48,7 @@ from push_servo.park.arms_side import (
 )
 from push_servo.pushing.box_rotation import (
     couple_contacts,
+    heading_error,
     rotated_point,
     state_after_turn,
     turn_to_zero,
@@ -59,7 +64,7 @@ from push_servo.pushing.push_prediction import (
     choose_predicted_direction,
     predicted_error,
 )
-from push_servo.pushing.pushing_points import object_to_image
+from push_servo.pushing.pushing_points import image_to_object, object_to_image
 from push_servo.scene.scenario import ParkConfig
 
 _TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
@@ -67,6 +72,34 @@ _TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
 TURN_SEARCH_DEG, TURN_SEARCH_STEP = 90, 15
 """The largest turn ``search_turn`` tries and its steps (deg, either
 sense)."""
+
+
+AT_GOAL_M = 0.006
+"""The box is at its goal's position when its centre is this near the
+goal's in the top face's metric coordinates (``goal_offset_m``): what is
+left is the heading, which a turn in place takes (the campaign parks
+within 1 cm; a couple's small turn moves the centre by a millimetre or
+two). Shipped seed 6171's push stood 2.7 mm off with the heading 2.6
+deg off (the law's v at 0: alpha 95 deg) until it was overdue; with the
+final turn it ends 1.6 mm / -0.22 deg."""
+
+
+def goal_offset_m(*, H_IO, target_corners) -> float:
+    """How far (m) the box's centre is from the goal's, measured in the
+    box's top-face coordinates (its nominal size, through ``H_IO``; the
+    goal's corners lie on the same plane): no calibration, any camera."""
+    H_IO = np.asarray(H_IO, float)
+    if not np.all(np.isfinite(H_IO)) or abs(np.linalg.det(H_IO)) < 1e-12:
+        return math.inf  # No box in this frame.
+    q = image_to_object(
+        H_IO=H_IO, p=np.asarray(target_corners, float).reshape(4, 2)
+    )
+    return float(np.linalg.norm(np.mean(q, axis=0)))
+
+
+def at_goal_position(*, H_IO, target_corners) -> bool:
+    """Whether the box is within ``AT_GOAL_M`` of its goal's position."""
+    return goal_offset_m(H_IO=H_IO, target_corners=target_corners) < AT_GOAL_M
 
 
 @dc.dataclass(frozen=True)
@@ -251,13 +284,13 @@ def _verdict(pred) -> np.ndarray:
     )
 
 
-def _candidate_turns(*, H_IO, target, size, rho, config):
+def _candidate_turns(*, H_IO, target, size, at_goal, config):
     """The turns ``search_turn`` tries (signed, rad), in order: the one
     that gives the goal heading (``turn_to_zero``) when the box is at the
-    goal already (``rho`` under ``rho_tol_px``), then the grid, smallest
+    goal's position already (``at_goal``), then the grid, smallest
     first."""
     angles = []
-    if rho < config.rho_tol_px:
+    if at_goal:
         angle, _ = turn_to_zero(
             H_IO=H_IO,
             target_corners=target,
@@ -283,15 +316,16 @@ def search_turn(
     within_reach: WithinReach | None = None,
 ) -> tuple[TurnPlan, PushPlan, np.ndarray] | None:
     """The first turn in place of ``_candidate_turns`` (the goal heading
-    for a box at its goal, then ``TURN_SEARCH_STEP`` steps, either sense,
-    up to ``TURN_SEARCH_DEG``) after which the box is parked, or the push
-    of steps 1-2, planned on the turned box's image (``turned_corners``),
-    is predicted to park it: the turn, that push and its verdict. When no
-    turn does, the turn after which a push is at least possible and is
-    predicted to end nearest the goal (``predicted_error``) among those
-    the arms can make (``couple_turn``): a move that makes progress, after
-    which the planner runs again on the new image. None when no turn the
-    arms can make leaves a face to push."""
+    for a box at its goal's position, then ``TURN_SEARCH_STEP`` steps,
+    either sense, up to ``TURN_SEARCH_DEG``) after which the box is
+    parked, or the push of steps 1-2, planned on the turned box's image
+    (``turned_corners``), is predicted to park it: the turn, that push and
+    its verdict. When no turn does, the turn after which a push is at
+    least possible and is predicted to end nearest the goal
+    (``predicted_error``) among those the arms can make (``couple_turn``):
+    a move that makes progress, after which the planner runs again on the
+    new image. None when no turn the arms can make leaves a face to
+    push."""
     target = np.asarray(target_corners, float).reshape(4, 2)
 
     def state(angle):  # rho, alpha, phi of the box turned by ``angle``
@@ -304,6 +338,9 @@ def search_turn(
         )
 
     x0 = state(0.0)
+    at_goal = x0[0] < config.rho_tol_px or at_goal_position(
+        H_IO=H_IO, target_corners=target
+    )
 
     def turn_by(angle, x):  # the couple's turn by ``angle``, x after it
         sense = 1 if angle > 0.0 else -1
@@ -319,7 +356,7 @@ def search_turn(
 
     fallback, fallback_error = None, math.inf
     for angle in _candidate_turns(
-        H_IO=H_IO, target=target, size=size, rho=x0[0], config=config
+        H_IO=H_IO, target=target, size=size, at_goal=at_goal, config=config
     ):
         corners = turned_corners(H_IO=H_IO, size=size, angle=angle)
         found = _push_move(
@@ -332,10 +369,10 @@ def search_turn(
             within_reach=within_reach,
         )
         x = state(angle)
-        parked = (
-            x[0] < config.rho_tol_px
-            and abs(math.degrees(x[2])) < config.phi_tol_deg
-        )
+        # A turn in place leaves the centre where it is.
+        parked = (x[0] < config.rho_tol_px or at_goal) and abs(
+            math.degrees(x[2])
+        ) < config.phi_tol_deg
         predicted = None if found is None else found[1]
         converges = predicted is not None and predicted.prediction.converges
         if not (parked or converges):
@@ -395,6 +432,22 @@ def plan(
         delta_gamma=math.radians(config.delta_gamma_deg),
         max_lever=None,
     )
+    heading = heading_error(
+        corners=corners, target_corners=target_corners, size=size
+    )
+    if abs(math.degrees(heading)) >= config.phi_tol_deg and at_goal_position(
+        H_IO=H_IO, target_corners=target_corners
+    ):
+        return _final_turn(
+            H_IO=H_IO,
+            target_corners=target_corners,
+            p_arms=p_arms,
+            size=size,
+            config=config,
+            rules=rules,
+            may_turn=may_turn,
+            within_reach=within_reach,
+        )
     found = _push_move(
         corners=corners,
         H_IO=H_IO,
@@ -460,3 +513,43 @@ def plan(
             reason="no pushable direction whose face looks at the arms"
         )
     return move
+
+
+def _final_turn(
+    *,
+    H_IO,
+    target_corners,
+    p_arms,
+    size,
+    config: ParkConfig,
+    rules,
+    may_turn: bool,
+    within_reach: WithinReach | None,
+) -> Move | Refused:
+    """Step 0 of ``plan``: a box at its goal's position (``AT_GOAL_M``)
+    is turned in place to the goal heading, or refused. A push from there
+    cannot take out the few millimetres that are left without moving the
+    heading (forward only: with ideal pushers a box 12 mm off its goal
+    with the heading right parks from 3 of 8 bearings, shipped seeds 6165
+    and 6196 stalled there), and a heading of a few degrees is under what
+    a turn before a push is planned for (``turn_tol_deg``)."""
+    if not (may_turn and config.turn_first):
+        return Refused(reason="at the goal's position; no turn allowed now")
+    searched = search_turn(
+        H_IO=H_IO,
+        target_corners=target_corners,
+        p_arms=p_arms,
+        size=size,
+        config=config,
+        rules=rules,
+        within_reach=within_reach,
+    )
+    if searched is None or searched[2][0] < 0.5:
+        return Refused(reason="at the goal's position; no turn parks it")
+    turn, push, prediction = searched
+    return Move(
+        push=push,
+        prediction=prediction,
+        pushers=assign_pushers(H_IO=H_IO, p_obj=push.p_obj, p_arms=p_arms),
+        turn=turn,
+    )

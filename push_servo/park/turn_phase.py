@@ -7,8 +7,11 @@ opposite pushes also hold the box in place. The commanded angle grows at
 ``turn_lead_deg`` ahead of the box's measured turn; the pushers follow
 that angle, not the box, so a box that runs ahead is not chased. They
 press ``turn_press`` into the faces. The box's turn is measured by the
-change of ``phi_bar``. Done when it stays within ``turn_tol_deg`` of the
-planned angle (or beyond) for ``settle_time``, when it stops growing for
+change of ``phi_bar``, from its value when the turn was planned (what
+the approach and the contact turned counts). Done when it stays within
+``turn_tolerance`` of the planned angle (``turn_tol_deg`` for a turn
+before a push, less for the planner's few-degree final turn at the goal)
+or beyond for ``settle_time``, when it stops growing for
 ``stall_time``, or when it is overdue (``turn_overdue``: a box that turns
 only by creeps resets the stall monitor again and again; wide seed 1003
 spent 40 s in TURN so). Then the arms retreat and the push is planned
@@ -43,6 +46,19 @@ from push_servo.pushing.pushing_points import object_to_image
 _CONSTANT_RHO = 1e6
 
 
+def turn_tolerance(*, angle: float, config) -> float:
+    """How near the ``angle`` (rad) it has to make a turn is done (rad): a
+    quarter of the angle, no less than ``phi_tol_deg`` and no more than
+    ``turn_tol_deg``. A turn before a push stops within ``turn_tol_deg``;
+    the planner's final turn at the goal, a few degrees, within what the
+    goal asks (with ``turn_tol_deg`` a 2.6 deg turn was done before it
+    began)."""
+    degrees = 0.25 * abs(math.degrees(angle))
+    return math.radians(
+        min(config.turn_tol_deg, max(config.phi_tol_deg, degrees))
+    )
+
+
 def turn_overdue(state: SupervisorState, config) -> bool:
     """Whether the turn is ``over_budget``, planned as its angle at
     ``turn_rate_deg_s``."""
@@ -61,12 +77,25 @@ def turn_step(
         target_corners=target_in_view(models=models, transfer=frame.transfer),
         size=models.box_size,
     )
+    sense = state.turn_sense
     if not np.isfinite(state.turn_phi0):
         state.turn_phi0 = phi
-    sense = state.turn_sense
+        # What the approach and the contact turned already counts.
+        before = (phi - state.turn_phi_plan) * state.turn_slope * sense
+        if np.isfinite(before):
+            planned = state.turn_target
+            state.turn_target = planned - before
+            if state.turn_target <= turn_tolerance(
+                angle=planned, config=config
+            ):
+                # Turned enough on the way in: pressing on would turn it
+                # past (shipped seed 6171's couple turned its box 2.9 deg
+                # as it touched it, then 2.4 deg more as it pressed).
+                state.reset_stall()
+                return start_retreat(frame, state, setup)
     goal = state.turn_target
     turned = (phi - state.turn_phi0) * state.turn_slope * sense
-    tol = math.radians(config.turn_tol_deg)
+    tol = turn_tolerance(angle=goal, config=config)
     state.settle = state.settle + setup.period if turned > goal - tol else 0.0
     # The stall monitor sees the angle left to turn as its phi (and a
     # constant rho, which shows no progress).

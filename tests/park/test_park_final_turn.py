@@ -1,0 +1,95 @@
+"""The planner's final turn (issue 14): a box at its goal's position with
+its heading off is turned in place to the goal heading, not pushed."""
+
+import math
+
+import numpy as np
+import pytest
+from park_test_helpers import Bench
+
+from push_servo.park.phases import polar_gains
+from push_servo.park.planner import (
+    AT_GOAL_M,
+    Refused,
+    goal_offset_m,
+    plan,
+)
+from push_servo.park.turn_phase import turn_tolerance
+from push_servo.pushing.polar_state import object_homography
+
+# The default goal (0.74, 0, 90).
+GOAL = (0.74, 0.0, 90.0)
+
+
+def _plan(pose, *, may_turn=True):
+    bench = Bench()
+    size = bench.size[:2]
+    corners, _ = bench.corners(pose=pose)
+    H_IO = object_homography(corners=corners, size=size)
+    move = plan(
+        corners=corners,
+        H_IO=H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=bench.frame(t=0.0, pose=pose).markers,
+        size=size,
+        gains=polar_gains(bench.setup.config),
+        config=bench.setup.config,
+        may_turn=may_turn,
+    )
+    return move, H_IO, bench.models.target_corners
+
+
+@pytest.mark.parametrize("offset", [(0.004, 0.0), (-0.002, 0.003), (0, 0)])
+def test_the_goal_offset_is_metric(offset):
+    """The box's centre ``offset`` (m, world) from the goal's, the heading
+    right: the image gives the distance back to 0.1 mm (the box top and
+    the goal are projected exactly; the homographies are fitted)."""
+    pose = (GOAL[0] + offset[0], GOAL[1] + offset[1], GOAL[2])
+    _, H_IO, target = _plan(pose)
+    dut = goal_offset_m(H_IO=H_IO, target_corners=target)
+    assert dut == pytest.approx(math.hypot(*offset), abs=1e-4)
+
+
+@pytest.mark.parametrize("degrees", [2.6, -4.0, 12.0])
+def test_at_the_goal_position_the_heading_is_turned_in_place(degrees):
+    """2 mm from the goal, the heading ``degrees`` off: the move is a turn
+    in place by that angle (to 0.1 deg), the push after it never made
+    (its verdict says the turn alone parks the box)."""
+    pose = (GOAL[0] + 0.002, GOAL[1], GOAL[2] + degrees)
+    move, _, _ = _plan(pose)
+    assert not isinstance(move, Refused)
+    assert move.turn is not None
+    turned = math.degrees(move.turn.sense * move.turn.angle)
+    assert abs(turned) == pytest.approx(abs(degrees), abs=0.1)
+    np.testing.assert_allclose(move.prediction, [1.0, 0.0, 0.0, 0.0])
+
+
+def test_no_push_at_the_goal_position_right_after_a_turn():
+    """Right after a turn (``may_turn`` False) a box at its goal's
+    position with the heading still off is refused, not pushed: the
+    supervisor then turns again or ends (``approach.next_move``)."""
+    move, _, _ = _plan(
+        (GOAL[0], GOAL[1] + 0.002, GOAL[2] + 3.0), may_turn=False
+    )
+    assert isinstance(move, Refused)
+
+
+def test_off_the_goal_position_the_planner_pushes():
+    """Beyond ``AT_GOAL_M`` the final turn is not planned: 3 cm short of
+    the goal with the heading 3 deg off, the move is a push."""
+    move, H_IO, target = _plan((GOAL[0] - 0.03, GOAL[1], GOAL[2] + 3.0))
+    assert goal_offset_m(H_IO=H_IO, target_corners=target) > AT_GOAL_M
+    assert not isinstance(move, Refused)
+    assert move.turn is None
+
+
+@pytest.mark.parametrize(
+    "angle, expected",
+    [(30.0, 3.0), (12.0, 3.0), (8.0, 2.0), (2.6, 1.0), (0.5, 1.0)],
+)
+def test_a_turn_is_done_within_a_quarter_of_its_angle(angle, expected):
+    """``turn_tolerance``: a quarter of the turn, between ``phi_tol_deg``
+    (1) and ``turn_tol_deg`` (3)."""
+    config = Bench().setup.config
+    dut = turn_tolerance(angle=math.radians(angle), config=config)
+    assert math.degrees(dut) == pytest.approx(expected)

@@ -432,6 +432,18 @@ def plan(
         delta_gamma=math.radians(config.delta_gamma_deg),
         max_lever=None,
     )
+
+    def searched():  # The turn search of step 4 from this image.
+        return search_turn(
+            H_IO=H_IO,
+            target_corners=target_corners,
+            p_arms=p_arms,
+            size=size,
+            config=config,
+            rules=rules,
+            within_reach=within_reach,
+        )
+
     heading = heading_error(
         corners=corners, target_corners=target_corners, size=size
     )
@@ -439,14 +451,10 @@ def plan(
         H_IO=H_IO, target_corners=target_corners
     ):
         return _final_turn(
+            search=searched,
             H_IO=H_IO,
-            target_corners=target_corners,
             p_arms=p_arms,
-            size=size,
-            config=config,
-            rules=rules,
-            may_turn=may_turn,
-            within_reach=within_reach,
+            may_turn=may_turn and config.turn_first,
         )
     found = _push_move(
         corners=corners,
@@ -489,25 +497,9 @@ def plan(
         if turn is not None or prediction[0] > 0.5:
             return move
     if may_turn and config.turn_first:
-        searched = search_turn(
-            H_IO=H_IO,
-            target_corners=target_corners,
-            p_arms=p_arms,
-            size=size,
-            config=config,
-            rules=rules,
-            within_reach=within_reach,
-        )
-        if searched is not None and not _nearer(move, searched[2]):
-            turn, push, prediction = searched
-            return Move(
-                push=push,
-                prediction=prediction,
-                pushers=assign_pushers(
-                    H_IO=H_IO, p_obj=push.p_obj, p_arms=p_arms
-                ),
-                turn=turn,
-            )
+        found = searched()
+        if found is not None and not _nearer(move, found[2]):
+            return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
     if move is None:
         return Refused(
             reason="no pushable direction whose face looks at the arms"
@@ -515,37 +507,26 @@ def plan(
     return move
 
 
-def _final_turn(
-    *,
-    H_IO,
-    target_corners,
-    p_arms,
-    size,
-    config: ParkConfig,
-    rules,
-    may_turn: bool,
-    within_reach: WithinReach | None,
-) -> Move | Refused:
+def _final_turn(*, search, H_IO, p_arms, may_turn: bool) -> Move | Refused:
     """Step 0 of ``plan``: a box at its goal's position (``AT_GOAL_M``)
-    is turned in place to the goal heading, or refused. A push from there
-    cannot take out the few millimetres that are left without moving the
-    heading (forward only: with ideal pushers a box 12 mm off its goal
-    with the heading right parks from 3 of 8 bearings, shipped seeds 6165
-    and 6196 stalled there), and a heading of a few degrees is under what
-    a turn before a push is planned for (``turn_tol_deg``)."""
-    if not (may_turn and config.turn_first):
+    is turned in place to the goal heading (``search``: the plan's
+    ``search_turn``, whose first candidate that is), or refused. A push
+    from there cannot take out the few millimetres that are left without
+    moving the heading (forward only: with ideal pushers a box 12 mm off
+    its goal with the heading right parks from 3 of 8 bearings, shipped
+    seeds 6165 and 6196 stalled there), and a heading of a few degrees is
+    under what a turn before a push is planned for (``turn_tol_deg``)."""
+    if not may_turn:
         return Refused(reason="at the goal's position; no turn allowed now")
-    searched = search_turn(
-        H_IO=H_IO,
-        target_corners=target_corners,
-        p_arms=p_arms,
-        size=size,
-        config=config,
-        rules=rules,
-        within_reach=within_reach,
-    )
-    if searched is None or searched[2][0] < 0.5:
+    found = search()
+    if found is None or found[2][0] < 0.5:
         return Refused(reason="at the goal's position; no turn parks it")
+    return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
+
+
+def _turn_move(*, searched, H_IO, p_arms) -> Move:
+    """The ``Move`` of ``search_turn``'s answer ``(turn, push, verdict)``,
+    each pushing point to the arm whose marker is nearer."""
     turn, push, prediction = searched
     return Move(
         push=push,

@@ -25,6 +25,7 @@ import dataclasses as dc
 import numpy as np
 
 from push_servo.park.frame import Frame
+from push_servo.park.goal_position import at_goal_position
 from push_servo.park.motion import (
     behind_contact,
     segments_done,
@@ -38,7 +39,7 @@ from push_servo.park.phases import (
     SupervisorState,
     target_in_view,
 )
-from push_servo.park.planner import Refused, at_goal_position, plan
+from push_servo.park.planner import Refused, plan
 from push_servo.park.reach import levelled_bases, reach_test
 from push_servo.park.still_box import still_plane
 from push_servo.park.top_plane import Plane
@@ -369,7 +370,7 @@ def worth_another_move(frame: Frame, setup: Setup) -> bool:
 
 def at_goal(frame: Frame, setup: Setup) -> bool:
     """Whether the box stands at its goal's position in this frame
-    (``planner.at_goal_position``: what is left is its heading)."""
+    (``goal_position.at_goal_position``: what is left is its heading)."""
     return at_goal_position(
         H_IO=frame.H_IO,
         target_corners=target_in_view(

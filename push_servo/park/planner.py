@@ -46,6 +46,7 @@ from push_servo.park.arms_side import (
     arms_side_predicate,
     assign_pushers,
 )
+from push_servo.park.goal_position import at_goal_position
 from push_servo.pushing.box_rotation import (
     couple_contacts,
     heading_error,
@@ -64,7 +65,7 @@ from push_servo.pushing.push_prediction import (
     choose_predicted_direction,
     predicted_error,
 )
-from push_servo.pushing.pushing_points import image_to_object, object_to_image
+from push_servo.pushing.pushing_points import object_to_image
 from push_servo.scene.scenario import ParkConfig
 
 _TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
@@ -72,34 +73,6 @@ _TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
 TURN_SEARCH_DEG, TURN_SEARCH_STEP = 90, 15
 """The largest turn ``search_turn`` tries and its steps (deg, either
 sense)."""
-
-
-AT_GOAL_M = 0.006
-"""The box is at its goal's position when its centre is this near the
-goal's in the top face's metric coordinates (``goal_offset_m``): what is
-left is the heading, which a turn in place takes (the campaign parks
-within 1 cm; a couple's small turn moves the centre by a millimetre or
-two). Shipped seed 6171's push stood 2.7 mm off with the heading 2.6
-deg off (the law's v at 0: alpha 95 deg) until it was overdue; with the
-final turn it ends 1.6 mm / -0.22 deg."""
-
-
-def goal_offset_m(*, H_IO, target_corners) -> float:
-    """How far (m) the box's centre is from the goal's, measured in the
-    box's top-face coordinates (its nominal size, through ``H_IO``; the
-    goal's corners lie on the same plane): no calibration, any camera."""
-    H_IO = np.asarray(H_IO, float)
-    if not np.all(np.isfinite(H_IO)) or abs(np.linalg.det(H_IO)) < 1e-12:
-        return math.inf  # No box in this frame.
-    q = image_to_object(
-        H_IO=H_IO, p=np.asarray(target_corners, float).reshape(4, 2)
-    )
-    return float(np.linalg.norm(np.mean(q, axis=0)))
-
-
-def at_goal_position(*, H_IO, target_corners) -> bool:
-    """Whether the box is within ``AT_GOAL_M`` of its goal's position."""
-    return goal_offset_m(H_IO=H_IO, target_corners=target_corners) < AT_GOAL_M
 
 
 @dc.dataclass(frozen=True)

@@ -7,13 +7,9 @@ import numpy as np
 import pytest
 from park_test_helpers import Bench
 
+from push_servo.park.goal_position import AT_GOAL_M, goal_offset_m
 from push_servo.park.phases import polar_gains
-from push_servo.park.planner import (
-    AT_GOAL_M,
-    Refused,
-    goal_offset_m,
-    plan,
-)
+from push_servo.park.planner import Refused, plan
 from push_servo.park.turn_phase import turn_tolerance
 from push_servo.pushing.polar_state import object_homography
 

@@ -39,7 +39,13 @@ from push_servo.park.phases import (
     SupervisorState,
     target_in_view,
 )
-from push_servo.park.planner import Refused, plan
+from push_servo.park.planner import (
+    AT_GOAL_NO_TURN,
+    AT_GOAL_NO_TURN_NOW,
+    NO_PUSH,
+    Refused,
+    plan,
+)
 from push_servo.park.reach import levelled_bases, reach_test
 from push_servo.park.still_box import still_plane
 from push_servo.park.top_plane import Plane
@@ -53,6 +59,12 @@ MAX_TURNS_IN_A_ROW = 2
 """A turn is planned right after a turn only when no push is feasible
 from there, and so at most this many turns in a row (wide seeds 1000 and
 1001 were refused the push right after their first turn)."""
+REFUSAL_OUTCOMES = {
+    NO_PUSH: Outcome.REFUSED,
+    AT_GOAL_NO_TURN: Outcome.REFUSED_AT_GOAL,
+    AT_GOAL_NO_TURN_NOW: Outcome.REFUSED_AT_GOAL_NOW,
+}
+"""The supervisor's outcome for each of the planner's refusals."""
 REPLAN_RHO_PX = 5.0
 REPLAN_PHI_DEG = 2.0
 """The progress (image) a stalled push must have made to be followed by
@@ -146,7 +158,7 @@ def wait_step(
     )
     if isinstance(move, Refused):
         state.plan = refused_plan()
-        state.outcome = Outcome.REFUSED
+        state.outcome = REFUSAL_OUTCOMES[move.reason]
         return state, Phase.FAILED
     state.prediction = move.prediction
     state.moves += 1

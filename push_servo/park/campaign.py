@@ -211,6 +211,8 @@ _SUPERVISOR_FAILURES = {
     for o in (
         Outcome.NOT_SEEN,
         Outcome.REFUSED,
+        Outcome.REFUSED_AT_GOAL,
+        Outcome.REFUSED_AT_GOAL_NOW,
         Outcome.FEATURES_LOST,
         Outcome.APPROACH_BLOCKED,
         Outcome.CAMERA_MOVED,

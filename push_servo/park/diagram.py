@@ -16,6 +16,7 @@ stands in for the camera and OpenCV only.
 """
 
 import dataclasses as dc
+import math
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
@@ -265,6 +266,14 @@ def _connect_projected_features(
         builder.Connect(
             sources[side].GetOutputPort(port), controller.GetInputPort(name)
         )
+
+
+def box_pose(*, plant, plant_context) -> list[float]:
+    """Ground truth, for scoring: the box's (x, y, yaw deg) on the table."""
+    X_WB = plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName("box"))
+    R = X_WB.rotation().matrix()
+    yaw = math.degrees(math.atan2(R[1, 0], R[0, 0]))
+    return [*map(float, X_WB.translation()[:2]), yaw]
 
 
 def box_pose_errors(*, plant, plant_context, scenario: Scenario):

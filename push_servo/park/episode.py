@@ -20,6 +20,7 @@ from push_servo.park.diagram import (
     LOG_PERIOD,
     BuildParkDiagram,
     ParkDiagram,
+    box_pose,
     box_pose_errors,
 )
 from push_servo.park.phases import OUTCOME_TEXT, Outcome, Phase
@@ -161,6 +162,10 @@ def park_report(
         "final_position_error_m": position,
         "final_yaw_error_deg": yaw,
         "final_box_tilt_deg": tilt,
+        # Where the box ended, (x, y, yaw deg) on the table.
+        "final_box_pose": box_pose(
+            plant=plant, plant_context=plant.GetMyContextFromRoot(context)
+        ),
         "max_box_tilt_deg": max_tilt,
         "time_to_converge_s": sim_time if phase == Phase.DONE else None,
         "phase_times_s": phase_times,

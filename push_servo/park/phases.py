@@ -95,6 +95,8 @@ class Outcome(enum.IntEnum):
     PUSH_STALLED = 6
     CAMERA_MOVED = 7
     PUSH_OVERDUE = 8
+    REFUSED_AT_GOAL = 9
+    REFUSED_AT_GOAL_NOW = 10
 
 
 OUTCOME_TEXT = {
@@ -103,7 +105,18 @@ OUTCOME_TEXT = {
     Outcome.NOT_SEEN: (
         "features never seen: the box or a marker not in both images"
     ),
-    Outcome.REFUSED: "unpushable: no feasible move (planner refused)",
+    Outcome.REFUSED: (
+        "unpushable: no feasible move (planner refused: no pushable face"
+        " looks at the arms, and no turn the arms can make leaves one)"
+    ),
+    Outcome.REFUSED_AT_GOAL: (
+        "unpushable: at the goal's position with the heading off, and no"
+        " turn the arms can make parks it (planner refused)"
+    ),
+    Outcome.REFUSED_AT_GOAL_NOW: (
+        "unpushable: at the goal's position with the heading off, after"
+        " as many turns in a row as allowed (planner refused)"
+    ),
     Outcome.FEATURES_LOST: "features lost: the box or a marker hidden too long",
     Outcome.APPROACH_BLOCKED: (
         "approach blocked: a marker stopped short of its waypoint"

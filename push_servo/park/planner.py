@@ -112,9 +112,16 @@ class Move:
 
 @dc.dataclass(frozen=True)
 class Refused:
-    """No feasible move, and why."""
+    """No feasible move, and why: ``NO_PUSH``, ``AT_GOAL_NO_TURN_NOW`` or
+    ``AT_GOAL_NO_TURN``, each a supervisor outcome of its own
+    (``approach.REFUSAL_OUTCOMES``)."""
 
     reason: str
+
+
+NO_PUSH = "no pushable face looks at the arms, and no turn the arms make helps"
+AT_GOAL_NO_TURN_NOW = "at the goal's position; no turn allowed now"
+AT_GOAL_NO_TURN = "at the goal's position; no turn the arms can make parks it"
 
 
 def couple_turn(
@@ -474,9 +481,7 @@ def plan(
         if found is not None and not _nearer(move, found[2]):
             return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
     if move is None:
-        return Refused(
-            reason="no pushable direction whose face looks at the arms"
-        )
+        return Refused(reason=NO_PUSH)
     return move
 
 
@@ -490,10 +495,10 @@ def _final_turn(*, search, H_IO, p_arms, may_turn: bool) -> Move | Refused:
     seeds 6165 and 6196 stalled there), and a heading of a few degrees is
     under what a turn before a push is planned for (``turn_tol_deg``)."""
     if not may_turn:
-        return Refused(reason="at the goal's position; no turn allowed now")
+        return Refused(reason=AT_GOAL_NO_TURN_NOW)
     found = search()
     if found is None or found[2][0] < 0.5:
-        return Refused(reason="at the goal's position; no turn parks it")
+        return Refused(reason=AT_GOAL_NO_TURN)
     return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
 
 

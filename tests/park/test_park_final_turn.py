@@ -9,7 +9,12 @@ from park_test_helpers import Bench
 
 from push_servo.park.goal_position import AT_GOAL_M, goal_offset_m
 from push_servo.park.phases import polar_gains
-from push_servo.park.planner import Refused, plan
+from push_servo.park.planner import (
+    AT_GOAL_NO_TURN,
+    AT_GOAL_NO_TURN_NOW,
+    Refused,
+    plan,
+)
 from push_servo.park.turn_phase import turn_tolerance
 from push_servo.pushing.polar_state import object_homography
 
@@ -17,7 +22,7 @@ from push_servo.pushing.polar_state import object_homography
 GOAL = (0.74, 0.0, 90.0)
 
 
-def _plan(pose, *, may_turn=True):
+def _plan(pose, *, may_turn=True, within_reach=None):
     bench = Bench()
     size = bench.size[:2]
     corners, _ = bench.corners(pose=pose)
@@ -31,6 +36,7 @@ def _plan(pose, *, may_turn=True):
         gains=polar_gains(bench.setup.config),
         config=bench.setup.config,
         may_turn=may_turn,
+        within_reach=within_reach,
     )
     return move, H_IO, bench.models.target_corners
 
@@ -68,6 +74,20 @@ def test_no_push_at_the_goal_position_right_after_a_turn():
         (GOAL[0], GOAL[1] + 0.002, GOAL[2] + 3.0), may_turn=False
     )
     assert isinstance(move, Refused)
+    assert move.reason == AT_GOAL_NO_TURN_NOW
+
+
+def test_at_the_goal_position_out_of_the_arms_reach_is_refused_so():
+    """At the goal's position with the heading 3 deg off and no contact
+    within the arms' reach: refused with that reason (wide seed 1000 ended
+    so, 3.8 mm and 2.1 deg off, its couple's side faces out of reach),
+    not pushed."""
+    move, _, _ = _plan(
+        (GOAL[0], GOAL[1] + 0.002, GOAL[2] + 3.0),
+        within_reach=lambda arm, points: False,
+    )
+    assert isinstance(move, Refused)
+    assert move.reason == AT_GOAL_NO_TURN
 
 
 def test_off_the_goal_position_the_planner_pushes():

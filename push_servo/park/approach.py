@@ -49,6 +49,7 @@ from push_servo.park.planner import (
 from push_servo.park.reach import levelled_bases, reach_test
 from push_servo.park.still_box import still_plane
 from push_servo.park.top_plane import Plane
+from push_servo.park.vertical import estimated_up
 from push_servo.pushing.plan import refused_plan
 from push_servo.pushing.polar_state import (
     apply_homography,
@@ -75,15 +76,25 @@ def plane_of(state: SupervisorState) -> Plane:
     return Plane(n=state.plane_n, d=state.plane_d)
 
 
+def up_of(frame: Frame, plane: Plane, setup: Setup) -> np.ndarray:
+    """The world's up in the reconstruction (``vertical.estimated_up``),
+    along which the waypoints are raised over the top plane."""
+    return estimated_up(
+        bases=frame.bases, X_WB=setup.models.X_WB, fallback=plane.n
+    )
+
+
 def _move(state, arm, *, frame, setup, behind, height, speed, start=None):
     """Starts ``arm``'s segment to the point ``behind`` its contact point,
     ``height`` above the top plane."""
+    plane = plane_of(state)
     end, _ = waypoint(
         frame=frame,
         rig=setup.models.rig,
-        plane=plane_of(state),
+        plane=plane,
         q_obj=behind_contact(arm, behind=behind),
         height=height,
+        up=up_of(frame, plane, setup),
     )
     start_segment(
         arm,
@@ -146,7 +157,9 @@ def wait_step(
         if frame.bases is None
         else reach_test(
             bases=levelled_bases(
-                bases=frame.bases, X_WB=models.X_WB, n_Cl=plane.n
+                bases=frame.bases,
+                X_WB=models.X_WB,
+                n_Cl=up_of(frame, plane, setup),
             ),
             rig=models.rig,
             plane=plane,
@@ -191,14 +204,16 @@ def wait_step(
         for i, arm in enumerate(state.arms):
             arm.point = move.turn.points[i].copy()
             arm.inward = move.turn.inward[i].copy()
+    up = up_of(frame, plane, setup)
     for i, arm in enumerate(state.arms):
         start = frame.p_ClT[i]
         if lift:
+            # Up to the transit height over the top plane.
             rise = setup.transit_height - float(plane.n @ start - plane.d)
             start_segment(
                 arm,
                 start=start,
-                end=start + max(rise, 0.0) * plane.n,
+                end=start + max(rise, 0.0) / max(float(up @ plane.n), 0.5) * up,
                 clock=state.clock,
                 speed=config.approach_speed,
                 min_time=config.min_segment_time,

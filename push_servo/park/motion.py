@@ -86,14 +86,16 @@ def waypoint(
     plane: Plane,
     q_obj,
     height: float = 0.0,
+    up: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The nominal 3-D point ``height`` above the top face's object-fixed
-    point ``q_obj`` (along the plane's normal), and that point's pixel.
+    point ``q_obj`` (along ``up``, default the plane's normal), and that
+    point's pixel.
 
     Straight above, not on the viewing ray: with a head looking down at a
     slant, a point on the ray lies ``height`` times the slant's tangent
     towards the camera (``top_plane.point_above``).
     """
     uv = object_to_image(H_IO=frame.H_IO, p=np.asarray(q_obj, float))
-    above = point_above(rig=rig, plane=plane, uv=uv, height=height)
+    above = point_above(rig=rig, plane=plane, uv=uv, height=height, up=up)
     return above, uv

@@ -25,8 +25,9 @@ calibration, from what each arm's servo has (P2 sec. II-III):
   (``sheared_bases``), and a point's way from the marker is taken back
   into the base frame through the corrected map;
 - the rotation itself is taken from the image when the plan is made
-  (``levelled_bases``): the top plane's normal is the world's up and the
-  way between the markers is known in the cell;
+  (``levelled_bases``): the world's up in the reconstruction
+  (``park.vertical``) and the way between the markers, known in the
+  cell;
 - ``reach_test`` lifts left-image pixels onto the box's top plane and
   raises them to the markers' push height (``top_plane.point_above``, as
   the waypoints are made) and asks that each be within ``MAX_REACH`` of
@@ -145,8 +146,10 @@ def levelled_bases(*, bases: Sequence[ArmBase], X_WB, n_Cl) -> tuple:
     """Two arms' bases with each rotation taken from what the image
     shows now rather than from the servo's estimate: the rotation that
     carries the world's up, in the base frame (the cell's layout
-    ``X_WB``: the table is level), onto the top plane's normal ``n_Cl``
-    (nominal reconstruction, left camera frame), and the way between the
+    ``X_WB``: the table is level), onto ``n_Cl``, the up in the nominal
+    reconstruction (left camera frame; the supervisor gives
+    ``vertical.estimated_up``, the top plane's normal before session
+    29), and the way between the
     two markers in the base frame (forward kinematics and the layout) as
     near as it can onto their triangulated way (TRIAD, the normal kept
     exactly); then ``sheared_bases``.

@@ -72,16 +72,23 @@ def push_height(*, box_height: float, marker_above_fingertip: float):
 
 
 def point_above(
-    *, rig: StereoRig, plane: Plane, uv: np.ndarray, height: float
+    *,
+    rig: StereoRig,
+    plane: Plane,
+    uv: np.ndarray,
+    height: float,
+    up: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The point ``height`` above the plane (along its normal) over the
-    plane's point whose left-image projection is ``uv``.
+    """The point ``height`` above the plane (along ``up``, default its
+    normal; ``park.vertical``) over the plane's point whose left-image
+    projection is ``uv``.
 
     Not ``lift_pixel(height=...)``, which stays on the viewing ray: with a
     camera looking down at a slant, that point lies ``height`` times the
     slant's tangent towards the camera from the one straight above.
     """
-    return lift_pixel(rig=rig, plane=plane, uv=uv) + height * plane.n
+    up = plane.n if up is None else np.asarray(up, float)
+    return lift_pixel(rig=rig, plane=plane, uv=uv) + height * up
 
 
 def lift_velocity(

@@ -14,7 +14,7 @@ corners, the arms' markers) and the nominal box size:
    side (``park.arms_side``).
 2. A rollout of P1's law from there (``choose_predicted_direction``): the
    cheapest such direction whose rollout parks the box.
-3. A turn in place first (``TurnPlan``, ``pushing.box_rotation``; ours,
+3. A turn in place first (``park.couple_turn``, ``pushing.box_rotation``; ours,
    not P1's), when the rollout says one push cannot park the box or the
    push would have to turn it by more than ``turn_above_deg``.
 4. When no direction is pushable from here, or none is predicted to park
@@ -46,11 +46,10 @@ from push_servo.park.arms_side import (
     arms_side_predicate,
     assign_pushers,
 )
+from push_servo.park.couple_turn import TurnPlan, couple_turn, plan_turn
 from push_servo.park.goal_position import at_goal_position
 from push_servo.pushing.box_rotation import (
-    couple_contacts,
     heading_error,
-    rotated_point,
     state_after_turn,
     turn_to_zero,
     turned_corners,
@@ -65,31 +64,11 @@ from push_servo.pushing.push_prediction import (
     choose_predicted_direction,
     predicted_error,
 )
-from push_servo.pushing.pushing_points import object_to_image
 from push_servo.scene.scenario import ParkConfig
 
-_TURN_COMPONENT = {"facing_goal": 1, "goal_heading": 2}
-"""Which polar-state angle ``turn_to`` brings to zero (alpha or phi)."""
 TURN_SEARCH_DEG, TURN_SEARCH_STEP = 90, 15
 """The largest turn ``search_turn`` tries and its steps (deg, either
 sense)."""
-
-
-@dc.dataclass(frozen=True)
-class TurnPlan:
-    """Turn the box in place with a couple before pushing.
-
-    ``points`` and ``inward``: each arm's contact point and push direction
-    (object coordinates, in the supervisor's arm order). ``sense``: +1
-    counter-clockwise (object frame), -1 clockwise. ``angle``: how far
-    (rad, > 0). ``slope``: the sign of ``d phi_bar / d angle``.
-    """
-
-    points: np.ndarray
-    inward: np.ndarray
-    sense: int
-    angle: float
-    slope: float
 
 
 @dc.dataclass(frozen=True)
@@ -122,87 +101,6 @@ class Refused:
 NO_PUSH = "no pushable face looks at the arms, and no turn the arms make helps"
 AT_GOAL_NO_TURN_NOW = "at the goal's position; no turn allowed now"
 AT_GOAL_NO_TURN = "at the goal's position; no turn the arms can make parks it"
-
-
-def couple_turn(
-    *,
-    H_IO,
-    size,
-    p_arms,
-    angle: float,
-    slope: float,
-    config: ParkConfig,
-    within_reach: WithinReach | None = None,
-) -> TurnPlan | None:
-    """The turn in place by ``angle`` (rad, signed, object frame) with the
-    couple of ``box_rotation.couple_contacts``; None when no pair of faces
-    looks at the two arms, or (with ``within_reach``) when an arm does not
-    reach its contact at the start, half-way or at the end of the turn."""
-    sense = 1 if angle > 0.0 else -1
-    couple = couple_contacts(
-        H_IO=H_IO,
-        size=size,
-        p_arms=p_arms,
-        sense=sense,
-        corner_margin=config.turn_corner_margin,
-    )
-    if couple is None:
-        return None
-    if within_reach is not None:
-        for arm, p in enumerate(couple.points):
-            along = [
-                rotated_point(p_obj=p, angle=a) for a in (0, angle / 2, angle)
-            ]
-            if not within_reach(
-                arm, object_to_image(H_IO=H_IO, p=np.array(along))
-            ):
-                return None
-    return TurnPlan(
-        points=couple.points,
-        inward=couple.inward,
-        sense=sense,
-        angle=abs(angle),
-        slope=slope,
-    )
-
-
-def plan_turn(
-    *,
-    H_IO,
-    target_corners,
-    size,
-    p_arms,
-    y_obj,
-    converges: bool,
-    config: ParkConfig,
-    within_reach: WithinReach | None = None,
-) -> TurnPlan | None:
-    """The turn first, if one is wanted (``pushing.box_rotation``). None
-    when the push is predicted to park and the turn would be under
-    ``turn_above_deg``, when it would be under ``turn_tol_deg``, or when
-    no pair of faces looks at the two arms (or none within reach)."""
-    angle, slope = turn_to_zero(
-        H_IO=H_IO,
-        target_corners=target_corners,
-        size=size,
-        y_obj=y_obj,
-        component=_TURN_COMPONENT[config.turn_to],
-    )
-    degrees = abs(math.degrees(angle))
-    wanted = not converges or (
-        config.turn_above_deg > 0.0 and degrees > config.turn_above_deg
-    )
-    if not wanted or degrees < config.turn_tol_deg:
-        return None
-    return couple_turn(
-        H_IO=H_IO,
-        size=size,
-        p_arms=p_arms,
-        angle=angle,
-        slope=slope,
-        config=config,
-        within_reach=within_reach,
-    )
 
 
 def _push_move(

@@ -2,14 +2,19 @@
 supervisor raises its waypoints along it, not along the top plane's
 normal, which a rig with the nominal models' errors tilts."""
 
+import dataclasses as dc
 import math
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from park_test_helpers import START, Bench
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from push_servo.park.reach import ArmBase
+from push_servo.park.approach import wait_step
+from push_servo.park.phases import Phase, initial_state
+from push_servo.park.reach import ArmBase, arm_base
 from push_servo.park.top_plane import fit_top_plane
 from push_servo.park.vertical import estimated_up
+from push_servo.scene.builder import X_WBase
 from push_servo.scene.scenario import StereoHeadConfig
 from push_servo.scene.stereo_head import stereo_camera_poses
 from push_servo.stereo.nominal_model import true_rig
@@ -53,7 +58,6 @@ def test_the_true_rotations_give_the_cameras_up():
 
 def test_without_bases_the_fallback_is_kept():
     n = np.array([0.0, -0.6, -0.8])
-    assert estimated_up(bases=None, X_WB=(), fallback=n) is not None
     np.testing.assert_array_equal(
         estimated_up(bases=None, X_WB=(), fallback=n), n
     )
@@ -91,3 +95,38 @@ def test_a_vertical_way_keeps_its_direction_and_the_top_plane_tilts():
         up_errors.append(_angle(up_L, vertical))
     assert np.median(up_errors) < 5.0
     assert np.median(plane_errors) > 3.0 * np.median(up_errors)
+
+
+def test_the_first_move_rises_along_the_servos_up():
+    """WAIT's first move ends each marker ``transit_height`` over the top
+    plane along the up the servos' rotation estimates give (here the
+    true rotations turned 12 deg about the left camera's x axis), not
+    along the plane's normal: the two ends stand that height times the
+    angle's chord apart."""
+    ends = {}
+    for tilt_deg in (0.0, 12.0):
+        bench = Bench()
+        X_WB = tuple(X_WBase(xy_yaw=a.base_xy_yaw) for a in bench.scenario.arms)
+        bench.setup = dc.replace(
+            bench.setup, models=dc.replace(bench.models, X_WB=X_WB)
+        )
+        tilt = RotationMatrix.MakeXRotation(math.radians(tilt_deg))
+        frame = bench.frame(t=0.0, pose=START)
+        bases = tuple(
+            arm_base(
+                p_ClT=p,
+                R_ClB=(tilt @ bench.X_ClW.rotation() @ X.rotation()).matrix(),
+                p_BT=np.zeros(3),
+            )
+            for p, X in zip(frame.p_ClT, X_WB, strict=True)
+        )
+        state, phase = wait_step(
+            dc.replace(frame, bases=bases), initial_state(), bench.setup
+        )
+        assert phase == Phase.ABOVE
+        ends[tilt_deg] = np.array([arm.p1 for arm in state.arms])
+    height = bench.setup.transit_height
+    chord = 2.0 * height * math.sin(math.radians(12.0) / 2.0)
+    np.testing.assert_allclose(
+        np.linalg.norm(ends[12.0] - ends[0.0], axis=1), chord, rtol=1e-6
+    )

@@ -145,6 +145,7 @@ def wait_step(
         state.outcome = Outcome.PARKED  # Parked by the last move.
         return state, Phase.DONE
     plane = still_plane(rig=models.rig, frame=frame, state=state)
+    up = up_of(frame, plane, setup)
     inputs = dict(
         corners=frame.corners_left,
         H_IO=frame.H_IO,
@@ -159,7 +160,7 @@ def wait_step(
             bases=levelled_bases(
                 bases=frame.bases,
                 X_WB=models.X_WB,
-                n_Cl=up_of(frame, plane, setup),
+                n_Cl=up,
             ),
             rig=models.rig,
             plane=plane,
@@ -204,7 +205,6 @@ def wait_step(
         for i, arm in enumerate(state.arms):
             arm.point = move.turn.points[i].copy()
             arm.inward = move.turn.inward[i].copy()
-    up = up_of(frame, plane, setup)
     for i, arm in enumerate(state.arms):
         start = frame.p_ClT[i]
         if lift:

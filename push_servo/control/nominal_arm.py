@@ -57,6 +57,10 @@ class NominalArm:
     X_WB: RigidTransform = dc.field(default_factory=RigidTransform)
     """The arm's base on the table: the robot cell's own layout
     (``ArmConfig.base_xy_yaw``), not the camera's calibration."""
+    cell: ArmConfig | None = None
+    """The arm in the robot cell (its name, base and tool models), which
+    ``control.arm_clearance`` places with the other arm's to keep the two
+    apart: the cell's layout, not the camera's calibration."""
 
 
 @dc.dataclass
@@ -161,6 +165,7 @@ def make_nominal_arm(
         R_ClB_guess=R_ClB_guess.matrix(),
         tool_axis_B=tool_axis(arm=arm, others=list(others)),
         X_WB=X_WBase(xy_yaw=arm.base_xy_yaw),
+        cell=arm,
     )
 
 

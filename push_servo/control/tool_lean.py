@@ -12,13 +12,19 @@ distance: full while they are within ``NEAR`` of each other, none beyond
 ``FAR`` (where vertical tools clear each other by more than 6 cm, the
 nominal IK's figure), linear in between. The distance is the triangulated
 markers' (``p_ClT``), in the nominal stereo frame the servos share: no
-calibration.
+calibration. The arms' links can meet with the markers farther apart
+than that (a couple's turn, a retreat past the other arm), so the lean is
+also taken, in full, while the arms are near each other
+(``control.arm_clearance``: the clearance between their links, on the
+optional ``clearance`` input; the full lean within ``FULL`` of each
+other, none beyond ``ACTIVE``).
 """
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from push_servo.control.adaptive_law import Z_DOWN_W
+from push_servo.control.arm_clearance import clearance_weight
 
 NEAR = 0.30
 """Markers nearer than this (m): the full lean."""
@@ -49,21 +55,24 @@ def leaned_axis(*, full_axis: np.ndarray, factor: float) -> np.ndarray:
 
 
 class ToolLean(LeafSystem):
-    """Each arm's tool axis from the distance between the two markers
-    (module note).
+    """Each arm's tool axis from the distance between the two markers and
+    the arms' clearance (module note).
 
     .. pydrake_system::
 
         name: ToolLean
         input_ports:
         - <arm>_p_ClT
+        - clearance (optional)
         output_ports:
         - <arm>_z_des
 
     ``<arm>_p_ClT`` (3): the arm's triangulated marker in the nominal left
-    camera frame (``StereoVisualSpace``); ``<arm>_z_des`` (3): the tool
-    axis its torque controller holds, in its base frame, for the
-    controller's ``z_des_W`` input. Exactly two arms.
+    camera frame (``StereoVisualSpace``); ``clearance`` (1, optional): the
+    clearance between the arms (m, ``ArmClearance``), whose
+    ``clearance_weight`` is the lean's share while it is the larger;
+    ``<arm>_z_des`` (3): the tool axis its torque controller holds, in its
+    base frame, for the controller's ``z_des_W`` input. Exactly two arms.
     """
 
     def __init__(self, *, arms: tuple[str, str], full_axes):
@@ -72,21 +81,30 @@ class ToolLean(LeafSystem):
         if len(arms) != 2:
             raise ValueError("ToolLean needs exactly two arms")
         self._in = [self.DeclareVectorInputPort(f"{a}_p_ClT", 3) for a in arms]
-        # Only the markers: the axes are cached between camera frames, and
-        # the 500 Hz torque controllers read the cached values.
-        markers = {self.input_port_ticket(p.get_index()) for p in self._in}
+        # Only the markers and the clearance: the axes are cached between
+        # their updates, and the 500 Hz torque controllers read the cached
+        # values.
+        self._clearance = self.DeclareVectorInputPort("clearance", 1)
+        tickets = {
+            self.input_port_ticket(p.get_index())
+            for p in (*self._in, self._clearance)
+        }
         for arm, axis in zip(arms, full_axes, strict=True):
             self.DeclareVectorOutputPort(
                 f"{arm}_z_des",
                 3,
                 self._make_calc(np.asarray(axis, float)),
-                prerequisites_of_calc=markers,
+                prerequisites_of_calc=tickets,
             )
 
     def factor(self, context) -> float:
         """The share of the full lean now."""
         p = [port.Eval(context) for port in self._in]
-        return lean_factor(distance=float(np.linalg.norm(p[0] - p[1])))
+        factor = lean_factor(distance=float(np.linalg.norm(p[0] - p[1])))
+        if self._clearance.HasValue(context):
+            clearance = float(self._clearance.Eval(context)[0])
+            factor = max(factor, clearance_weight(clearance=clearance))
+        return factor
 
     def _make_calc(self, axis):
         def calc(context, output):

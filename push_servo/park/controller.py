@@ -31,6 +31,7 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer, PassThrough
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.config_io import ConfigError
+from push_servo.control.arm_clearance import ArmClearance
 from push_servo.control.nominal_arm import NominalServo
 from push_servo.control.tool_lean import ToolLean
 from push_servo.control.visual_servo import SIDES, AddVisualServo
@@ -384,13 +385,23 @@ def BuildParkController(
         supervisor.GetOutputPort("plan"), allocation.GetInputPort("plan")
     )
 
-    lean = None
+    lean = clearance = None
     if len(nominal.arms) == 2:
+        clearance = builder.AddSystem(
+            ArmClearance(arms=[a.cell for a in nominal.arms])
+        )
         lean = builder.AddSystem(
             ToolLean(
                 arms=tuple(a.name for a in nominal.arms),
                 full_axes=[a.tool_axis_B for a in nominal.arms],
             )
+        )
+        builder.Connect(
+            clearance.get_output_port(), lean.GetInputPort("clearance")
+        )
+        builder.Connect(
+            clearance.get_output_port(),
+            supervisor.GetInputPort("arms_clearance"),
         )
     for arm in nominal.arms:
         n = arm.name
@@ -405,6 +416,8 @@ def BuildParkController(
         state = builder.ExportInput(servo.state[0], f"{n}_state")
         for port in servo.state[1:]:
             builder.ConnectInput(state, port)
+        if clearance is not None:
+            builder.ConnectInput(state, clearance.GetInputPort(f"{n}_state"))
         for side in SIDES:
             builder.Connect(feature[f"{side}_{n}_marker"], servo.pixel[side])
         builder.Connect(

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from push_servo.control.arm_clearance import STOP
 from push_servo.pushing.polar_state import object_homography
 
 
@@ -24,6 +25,8 @@ class Frame:
     ``StereoVisualSpace``); None: as ``markers_valid``. ``bases``: each
     arm's base as its servo estimates it (``park.reach.ArmBase``), None
     when the supervisor is not given them (then no reach test).
+    ``clearance``: how near the arms are to each other (m,
+    ``control.arm_clearance``; inf when not given).
     """
 
     t: float
@@ -41,6 +44,13 @@ class Frame:
     transfer: np.ndarray | None = None
     markers_seen: tuple[bool, ...] | None = None
     bases: tuple | None = None
+    clearance: float = math.inf
+
+    @property
+    def arms_too_near(self) -> bool:
+        """Whether the arms are nearer to each other than a move in contact
+        may bring them (``arm_clearance.STOP``)."""
+        return self.clearance < STOP
 
     @property
     def seen_markers(self) -> tuple[bool, ...]:

@@ -24,7 +24,8 @@ The push ends (``RETREAT``) when the image errors stay under
 (``update_stall``), or when it is overdue (``push_overdue``: a box that
 creeps, improving ``rho`` by a little now and then, resets the stall
 monitor for ever; shipped seed 4022 crept from 15 to 8 px in the last
-30 s of its 45).
+30 s of its 45), or when it brings the arms too near each other
+(``Frame.arms_too_near``), which ends it as a stall.
 """
 
 import math
@@ -205,6 +206,9 @@ def push_step(
     if state.settle < config.settle_time and push_overdue(state, config):
         # Ended as a stall: the retreat plans again if it made progress.
         state.stalled = state.overdue = True
+    if frame.arms_too_near:
+        # Ended as a stall too: the arms would meet if it went on.
+        state.stalled = True
     if state.settle >= config.settle_time or state.stalled:
         return start_retreat(frame, state, setup)
     plan = state.push_plan()

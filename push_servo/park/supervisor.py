@@ -13,6 +13,8 @@ steps in ``park.approach``, ``park.push_phase`` and ``park.turn_phase``;
 the planner in ``park.planner``. ``docs/architecture.md`` draws the whole.
 """
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
@@ -63,6 +65,7 @@ class PushSupervisor(LeafSystem):
         - tool_velocity_left
         - tool_velocity_right
         - target_transfer (optional)
+        - arms_clearance (optional)
         output_ports:
         - plan
         - prediction
@@ -92,6 +95,9 @@ class PushSupervisor(LeafSystem):
       the map of target-image pixels into the current image when the zoom
       changes; the plan then uses the mapped target, and the stored 3-D
       points are re-expressed (``steps.follow_zoom``).
+    - ``arms_clearance`` (optional, 1): how near the arms are to each
+      other (m, ``control.arm_clearance.ArmClearance``); a turn or a push
+      that brings them nearer than ``arm_clearance.STOP`` ends there.
     - ``plan``: the current ``PushPlan`` (``pushing.plan``);
       ``prediction``: the planner's rollout verdict; ``target_corners``:
       the goal in the current image; ``phase``: a ``Phase``; ``outcome``:
@@ -141,6 +147,7 @@ class PushSupervisor(LeafSystem):
             ("tool_velocity_left", 2),
             ("tool_velocity_right", 2),
             ("target_transfer", 9),
+            ("arms_clearance", 1),
         ):
             self._in[name] = self.DeclareVectorInputPort(name, size)
 
@@ -300,7 +307,16 @@ class PushSupervisor(LeafSystem):
                 for a in arms
             ),
             bases=self._bases(context, p_ClT),
+            clearance=self._clearance(context),
         )
+
+    def _clearance(self, context) -> float:
+        """The arms' clearance if ``arms_clearance`` is connected, else
+        inf."""
+        port = self._in["arms_clearance"]
+        if not port.HasValue(context):
+            return math.inf
+        return float(port.Eval(context)[0])
 
     def _bases(self, context, p_ClT) -> tuple | None:
         """Each arm's estimated base (``reach.arm_base``) from its marker's

@@ -12,9 +12,10 @@ the approach and the contact turned counts). Done when it stays within
 ``turn_tolerance`` of the planned angle (``turn_tol_deg`` for a turn
 before a push, less for the planner's few-degree final turn at the goal)
 or beyond for ``settle_time``, when it stops growing for
-``stall_time``, or when it is overdue (``turn_overdue``: a box that turns
+``stall_time``, when it is overdue (``turn_overdue``: a box that turns
 only by creeps resets the stall monitor again and again; wide seed 1003
-spent 40 s in TURN so). Then the arms retreat and the push is planned
+spent 40 s in TURN so), or when it brings the arms too near each other
+(``Frame.arms_too_near``). Then the arms retreat and the push is planned
 from the image, whatever the turn has reached. A zoom during the turn is
 followed by carrying the contact-time homography through the change of
 the target transfer (``homography_after_zoom``). P1 has no such move: it
@@ -106,6 +107,7 @@ def turn_step(
         state.settle >= config.settle_time
         or stalled
         or turn_overdue(state, config)
+        or frame.arms_too_near
     ):
         state.reset_stall()
         return start_retreat(frame, state, setup)

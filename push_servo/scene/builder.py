@@ -107,9 +107,11 @@ def _set_friction(
         )
 
 
-def _add_arm(
+def AddArm(
     *, plant: MultibodyPlant, config: ArmConfig, X_WB: RigidTransform
 ) -> Arm:
+    """Adds one iiwa named ``config.name`` with its tool ``config.tool``
+    welded to its flange, its base ``iiwa_link_0`` welded at ``X_WB``."""
     parser = MakeParser(plant=plant)
     (iiwa,) = parser.AddModels(url=IIWA_URL)
     plant.RenameModelInstance(iiwa, config.name)
@@ -149,7 +151,7 @@ def AddScene(*, builder: DiagramBuilder, scenario: Scenario) -> Scene:
             box_sdf(size=scenario.box.size, mass=scenario.box.mass), "sdf"
         )
     arms = [
-        _add_arm(plant=plant, config=arm, X_WB=X_WBase(xy_yaw=arm.base_xy_yaw))
+        AddArm(plant=plant, config=arm, X_WB=X_WBase(xy_yaw=arm.base_xy_yaw))
         for arm in scenario.arms
     ]
 
@@ -208,7 +210,7 @@ def MakeArmControlPlant(*, arm_config: ArmConfig) -> MultibodyPlant:
     frame is the arm's base frame (``iiwa_link_0``): a controller knows its
     own arm, not where the arm stands in the scene."""
     plant = MultibodyPlant(time_step=0.0)
-    _add_arm(plant=plant, config=arm_config, X_WB=RigidTransform())
+    AddArm(plant=plant, config=arm_config, X_WB=RigidTransform())
     plant.Finalize()
     return plant
 

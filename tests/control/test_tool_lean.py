@@ -11,10 +11,9 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.solvers import Solve
-from pydrake.systems.framework import DiagramBuilder
+from fingertip_ik import fingertip_ik
 
+from push_servo.control.arm_clearance import CellArms
 from push_servo.control.nominal_arm import (
     TOOL_LEAN_DEG,
     make_nominal_servo,
@@ -27,8 +26,7 @@ from push_servo.control.tool_lean import (
     lean_factor,
     leaned_axis,
 )
-from push_servo.scene.arm_ik import Q_SEED
-from push_servo.scene.builder import AddScene, MakeArmControlPlant, X_WBase
+from push_servo.scene.builder import MakeArmControlPlant, X_WBase
 from push_servo.scene.scenario import Scenario, load_scenario
 
 
@@ -63,59 +61,13 @@ def test_the_servos_are_given_the_leaned_axes():
         )
 
 
-def _fingertip_ik(*, plant, p_BF, axis_B):
-    """Joint positions with the fingertip at ``p_BF`` and the tool axis
-    within 1 deg of ``axis_B`` (the arm's base frame)."""
-    tip = plant.GetFrameByName("fingertip")
-    ik = InverseKinematics(plant, with_joint_limits=True)
-    ik.AddPositionConstraint(
-        tip, [0, 0, 0], plant.world_frame(), p_BF - 1e-4, p_BF + 1e-4
-    )
-    ik.AddAngleBetweenVectorsConstraint(
-        plant.GetFrameByName("tool_body"),
-        [0, 0, 1],
-        plant.world_frame(),
-        axis_B,
-        0.0,
-        math.radians(1.0),
-    )
-    seed = Q_SEED.copy()
-    seed[0] = math.atan2(p_BF[1], p_BF[0])
-    ik.get_mutable_prog().AddQuadraticErrorCost(0.01 * np.eye(7), seed, ik.q())
-    ik.get_mutable_prog().SetInitialGuess(ik.q(), seed)
-    result = Solve(ik.prog())
-    assert result.is_success()
-    return result.GetSolution(ik.q())
-
-
 @pytest.mark.parametrize("separation", [0.16, 0.20])
 def test_the_lean_keeps_two_pushers_on_one_face_apart(separation):
     """Both fingertips 5 cm above the table, ``separation`` apart on a face
     0.5 m out: with the tools vertical the arms' collision shapes overlap;
     with the servo's axes they stand at least 4 cm apart."""
     scenario = Scenario()
-    builder = DiagramBuilder()
-    scene = AddScene(builder=builder, scenario=scenario)
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant = scene.plant
-    plant_context = plant.GetMyContextFromRoot(context)
-    inspector = scene.scene_graph.model_inspector()
-    sides = [{arm.iiwa, arm.tool} for arm in scene.arms]
-
-    def side(geometry_id):
-        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry_id))
-        instance = body.model_instance()
-        return 0 if instance in sides[0] else 1 if instance in sides[1] else 2
-
-    def clearance():
-        query = plant.get_geometry_query_input_port().Eval(plant_context)
-        return min(
-            pair.distance
-            for pair in query.ComputeSignedDistancePairwiseClosestPoints(0.5)
-            if {side(pair.id_A), side(pair.id_B)} == {0, 1}
-        )
-
+    cell = CellArms(arms=scenario.arms)
     configs = scenario.arms
     plants = [MakeArmControlPlant(arm_config=a) for a in configs]
     points = [
@@ -132,13 +84,19 @@ def test_the_lean_keeps_two_pushers_on_one_face_apart(separation):
             ],
         ),
     ):
-        for k, arm in enumerate(scene.arms):
-            X_WB = X_WBase(xy_yaw=configs[k].base_xy_yaw)
-            q = _fingertip_ik(
-                plant=plants[k], p_BF=X_WB.inverse() @ points[k], axis_B=axes[k]
+        q = []
+        for k, config in enumerate(configs):
+            X_WB = X_WBase(xy_yaw=config.base_xy_yaw)
+            q.append(
+                fingertip_ik(
+                    plant=plants[k],
+                    p_BF=X_WB.inverse() @ points[k],
+                    axis_B=axes[k],
+                )
             )
-            plant.SetPositions(plant_context, arm.iiwa, q)
-        found[name] = clearance()
+        # The scene's own collision shapes (test_arm_clearance checks the
+        # cell's distance against the scene's).
+        found[name] = cell.clearance(q=q)
     assert found["vertical"] < 0.0
     assert found["leaned"] > 0.04
 

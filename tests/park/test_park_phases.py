@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from park_test_helpers import HOME_MARKERS_W, Bench
 
+from push_servo.control.arm_clearance import STOP
 from push_servo.park.approach import MAX_TURNS_IN_A_ROW, plane_of, wait_step
 from push_servo.park.motion import behind_contact, desired_point, waypoint
 from push_servo.park.phases import (
@@ -290,6 +291,26 @@ def test_a_stall_ends_the_push_and_the_episode_fails():
     # It gave up after stall_time, not before.
     stall = bench.setup.config.stall_time
     assert state.clock - start >= stall
+
+
+@pytest.mark.parametrize("phase", [Phase.PUSH, Phase.TURN])
+def test_arms_too_near_end_the_move(phase):
+    """The default start (a push) and seed 3's (a turn first): the move
+    goes on while the arms are apart and ends, the arms retreating, as
+    soon as they are nearer than ``STOP`` (a push as a stall)."""
+    bench = Bench()
+    pose = START if phase == Phase.PUSH else (0.625, 0.021, 117.1)
+    state, _ = _run(bench, pose=pose, until=lambda s: s.phase == phase)
+    frame = bench.frame(
+        t=state.t_last + bench.setup.period, pose=pose, plan=state.plan
+    )
+    step = STEPS[phase]
+    assert step(frame, state, bench.setup)[1] == phase
+    after, next_phase = step(
+        dc.replace(frame, clearance=0.5 * STOP), state, bench.setup
+    )
+    assert next_phase == Phase.RETREAT
+    assert after.stalled == (phase == Phase.PUSH)
 
 
 @pytest.mark.parametrize("rho0", [1.5, 60.0, 160.0, 400.0])

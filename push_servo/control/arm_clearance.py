@@ -58,9 +58,12 @@ supervisor's ``arms_clearance`` input): the lean is full from FULL, and
 what still closes in from there is the move itself (wide seed 1002's
 couple, fully leaned, closed 4.7 cm in 1 s of its turn and met arm on
 arm at 5.5 kN)."""
-PERIOD = 0.01
-"""The update period (s): the clearance moves by about a millimetre in it
-at the arms' speeds, and the query stays off the 500 Hz tick."""
+PERIOD = 0.04
+"""The update period (s; the park controller gives it the cameras'): the
+supervisor reads the clearance at that rate, and at the arms' speeds in a
+turn (a few cm/s between them) it moves by 1-2 mm in it. At 100 Hz the
+query cost 1.8 % of the rendered loop's wall time (``benchmarks/
+bench_park.py``, 0.27 s of 14.8 s for 8 s simulated)."""
 FAR = 1.0
 """Clearances beyond this (m) are not looked for (reported as FAR)."""
 
@@ -137,10 +140,16 @@ class ArmClearance(LeafSystem):
 
     ``<arm>_state`` (14): each arm's (q, v); ``clearance`` (1, m): the
     least signed distance between the arms (``CellArms.clearance``), held
-    between updates (one periodic update, ``period``).
+    between updates (one periodic update, ``period`` and ``offset``).
     """
 
-    def __init__(self, *, arms: Sequence[ArmConfig], period: float = PERIOD):
+    def __init__(
+        self,
+        *,
+        arms: Sequence[ArmConfig],
+        period: float = PERIOD,
+        offset: float = 0.0,
+    ):
         super().__init__()
         self.set_name("arm_clearance")
         self._cell = CellArms(arms=arms)
@@ -151,7 +160,7 @@ class ArmClearance(LeafSystem):
         self._index = self.DeclareDiscreteState([FAR])
         self.DeclareStateOutputPort("clearance", self._index)
         self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=period, offset_sec=0.0, update=self._update
+            period_sec=period, offset_sec=offset, update=self._update
         )
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
 

@@ -388,7 +388,11 @@ def BuildParkController(
     lean = clearance = None
     if len(nominal.arms) == 2:
         clearance = builder.AddSystem(
-            ArmClearance(arms=[a.cell for a in nominal.arms])
+            ArmClearance(
+                arms=[a.cell for a in nominal.arms],
+                period=period,
+                offset=offset,
+            )
         )
         lean = builder.AddSystem(
             ToolLean(

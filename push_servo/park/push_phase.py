@@ -19,6 +19,12 @@ model):
   box behind it advances each pusher by the lag times its lever arm
   (``pusher_leads``).
 
+When the law stops the box (``v = 0``: forward-only, the goal beside
+or behind it, which is how a push ends near its goal), the pushers only
+touch it (their leads cut to ``preload``): the leads built up while
+pushing carried it on (seeded seed 14 crept from 2.9 to 4.3 px in 6 s
+and ended 13.5 mm off; 8.4 mm with the cut).
+
 The push ends (``RETREAT``) when the image errors stay under
 ``rho_tol_px`` and ``phi_tol_deg`` for ``settle_time``, when it stalls
 (``update_stall``), or when it is overdue (``push_overdue``: a box that
@@ -258,6 +264,12 @@ def push_step(
         r_x=[plan.p_obj[arm.pusher] @ x_obj for arm in state.arms],
         max_lead=config.max_lead,
     )
+    stopped = not frame.object_velocity[0] > 0.0
+    if stopped:
+        # The law stops the box (forward-only, its goal beside or behind
+        # it): the pushers only touch, as in CONTACT, so that the leads
+        # built up while pushing do not carry it on.
+        leads = np.minimum(leads, config.preload)
     for arm, push, lead, turn_lead in zip(
         state.arms, pushes, leads, turn_leads, strict=True
     ):

@@ -478,6 +478,41 @@ def test_a_box_lagging_its_heading_advances_the_outer_pusher():
     )
 
 
+def test_a_stopped_law_leaves_the_pushers_only_touching():
+    """Near the goal the forward-only law stops the box when the goal is
+    beside it (v = 0). The pushers' leads, built up while pushing, would
+    carry it on (seeded seed 14 crept from 2.9 to 4.3 px in 6 s, and ended
+    13.5 mm off): with v = 0 they press no deeper than ``preload``."""
+    bench = Bench()
+    config = bench.setup.config
+    state = _pushing(bench)
+    frame = bench.frame(
+        t=state.t_last + bench.setup.period, pose=START, plan=state.plan
+    )
+    assert frame.object_velocity[0] > 0.0
+    lead = 0.015
+    for arm in state.arms:
+        arm.pd = arm.pd + lead * _push_axis(state, frame, bench, arm)
+    stopped = dc.replace(frame, object_velocity=np.zeros(2))
+    for case, v_frame in (("moving", frame), ("stopped", stopped)):
+        after, phase = push_step(v_frame, state, bench.setup)
+        assert phase == Phase.PUSH
+        for arm in after.arms:
+            axis = _push_axis(after, frame, bench, arm)
+            contact, _ = waypoint(
+                frame=frame,
+                rig=bench.rig,
+                plane=plane_of(after),
+                q_obj=behind_contact(arm, behind=config.fingertip_radius),
+                height=bench.setup.models.push_height,
+            )
+            ahead = (arm.pd - contact) @ axis
+            if case == "moving":
+                assert ahead > config.preload + 0.005
+            else:
+                assert ahead == pytest.approx(config.preload, abs=1e-6)
+
+
 def test_features_never_seen_end_in_failed_at_the_wait_timeout():
     bench = Bench()
     state, t = initial_state(), 0.0

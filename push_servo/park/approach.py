@@ -448,9 +448,12 @@ def retreat_step(
             state.reset_stall()
             state.settle = 0.0
             return state, Phase.WAIT
-        state.outcome = (
-            Outcome.PUSH_OVERDUE if state.overdue else Outcome.PUSH_STALLED
-        )
+        if state.arms_near:
+            state.outcome = Outcome.ARMS_TOO_NEAR
+        elif state.overdue:
+            state.outcome = Outcome.PUSH_OVERDUE
+        else:
+            state.outcome = Outcome.PUSH_STALLED
         return state, Phase.FAILED
     state.outcome = Outcome.PARKED
     return state, Phase.DONE

@@ -217,5 +217,6 @@ _SUPERVISOR_FAILURES = {
         Outcome.APPROACH_BLOCKED,
         Outcome.CAMERA_MOVED,
         Outcome.PUSH_OVERDUE,
+        Outcome.ARMS_TOO_NEAR,
     )
 }

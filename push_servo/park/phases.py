@@ -97,6 +97,7 @@ class Outcome(enum.IntEnum):
     PUSH_OVERDUE = 8
     REFUSED_AT_GOAL = 9
     REFUSED_AT_GOAL_NOW = 10
+    ARMS_TOO_NEAR = 11
 
 
 OUTCOME_TEXT = {
@@ -125,6 +126,9 @@ OUTCOME_TEXT = {
     Outcome.CAMERA_MOVED: "camera moved: goal no longer defined",
     Outcome.PUSH_OVERDUE: (
         "push overdue: too slow to park within its time budget"
+    ),
+    Outcome.ARMS_TOO_NEAR: (
+        "arms too near: the push was ended before the arms met"
     ),
 }
 """One line per outcome, for reports."""
@@ -198,7 +202,8 @@ class SupervisorState:
     sideways slip summed over the push, m) and ``slip_zoom`` (the zoom
     ``H_last`` was seen with). Stall monitor: ``stall_time`` without
     progress, the best ``rho`` and ``|phi|`` so far, ``stalled`` (and
-    ``overdue`` when the push ended by its time budget).
+    ``overdue`` when the push ended by its time budget, ``arms_near`` when
+    it ended as the arms came too near each other).
     ``pushes``: pushes planned so far; ``moves``: moves (pushes and
     turns) planned so far; ``move_rho``, ``move_phi``: ``rho`` (px) and
     ``|phi|`` (rad) when the current move was planned (the progress a
@@ -264,6 +269,7 @@ class SupervisorState:
     best_phi: float = _scalar(float, math.inf)
     stalled: bool = _scalar(bool, False)
     overdue: bool = _scalar(bool, False)
+    arms_near: bool = _scalar(bool, False)
     turning: bool = _scalar(bool, False)
     turned: bool = _scalar(bool, False)
     turn_sense: int = _scalar(int)
@@ -303,7 +309,7 @@ class SupervisorState:
     def reset_stall(self) -> None:
         self.stall_time = 0.0
         self.best_rho = self.best_phi = math.inf  # nothing measured yet
-        self.stalled = self.overdue = False
+        self.stalled = self.overdue = self.arms_near = False
 
 
 def initial_state(*, num_arms: int = 2) -> SupervisorState:

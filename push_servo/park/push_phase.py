@@ -31,7 +31,8 @@ The push ends (``RETREAT``) when the image errors stay under
 creeps, improving ``rho`` by a little now and then, resets the stall
 monitor for ever; shipped seed 4022 crept from 15 to 8 px in the last
 30 s of its 45), or when it brings the arms too near each other
-(``Frame.arms_too_near``), which ends it as a stall.
+(``Frame.arms_too_near``), which ends it as a stall (outcome
+``ARMS_TOO_NEAR`` if no move follows).
 """
 
 import math
@@ -214,7 +215,7 @@ def push_step(
         state.stalled = state.overdue = True
     if frame.arms_too_near:
         # Ended as a stall too: the arms would meet if it went on.
-        state.stalled = True
+        state.stalled = state.arms_near = True
     if state.settle >= config.settle_time or state.stalled:
         return start_retreat(frame, state, setup)
     plan = state.push_plan()

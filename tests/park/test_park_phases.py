@@ -310,7 +310,7 @@ def test_arms_too_near_end_the_move(phase):
         dc.replace(frame, clearance=0.5 * STOP), state, bench.setup
     )
     assert next_phase == Phase.RETREAT
-    assert after.stalled == (phase == Phase.PUSH)
+    assert after.stalled == after.arms_near == (phase == Phase.PUSH)
 
 
 @pytest.mark.parametrize("rho0", [1.5, 60.0, 160.0, 400.0])
@@ -476,6 +476,28 @@ def test_a_box_lagging_its_heading_advances_the_outer_pusher():
     assert advanced[outer] - advanced[1 - outer] == pytest.approx(
         expected, rel=0.05
     )
+
+
+def test_a_push_ended_by_the_arms_names_them():
+    """A push ended because the arms came too near, with no move worth
+    making after it, fails as ``ARMS_TOO_NEAR``, not as a stall."""
+    bench = Bench()
+    state = _pushing(bench)
+    stuck = [state.move_rho + 1.0, 0.0, state.move_phi + 0.01]
+    frame = bench.frame(
+        t=state.t_last + bench.setup.period,
+        pose=START,
+        plan=state.plan,
+        polar_state=stuck,
+    )
+    state, phase = push_step(
+        dc.replace(frame, clearance=0.5 * STOP), state, bench.setup
+    )
+    assert phase == Phase.RETREAT
+    state.phase = phase
+    state, visited = _run_from(bench, state, polar_state=stuck)
+    assert visited[-1] == Phase.FAILED
+    assert state.outcome == Outcome.ARMS_TOO_NEAR
 
 
 def test_a_stopped_law_leaves_the_pushers_only_touching():

@@ -84,17 +84,18 @@ class StereoVisualSpace(LeafSystem):
 
     The point is the triangulation when both ``left_pixel_valid`` and
     ``right_pixel_valid`` are > 0.5 (a stereo fix). While only one image
-    sees the marker, for at most ``max_monocular_time`` since the last
-    stereo fix, it is the monocular fix of ``monocular_fix`` (the point of
+    sees the marker, while the arm has moved less than
+    ``max_monocular_travel`` since the last stereo fix, it is the
+    monocular fix of ``monocular_fix`` (the point of
     that image's viewing ray nearest the one predicted from the arm's own
     motion, ``p_WT``, and the current R_ClW: P2's J_s qdot prediction
     carries the depth, the image the rest), made at each camera sample and
     held until the next: a marker hidden in one image by the other arm or
     the box does not stop the arm. While neither image sees it, for at
-    most ``max_blind_time`` since the last stereo fix, the point is the
-    prediction alone (the blind fix: P2's J_s qdot prediction, a
-    short loss predicted through). Only stereo fixes enter the rotation
-    estimate.
+    most ``max_blind_time`` since either image last saw it (a stereo or a
+    monocular fix, within the same travel), the point is the prediction
+    alone (the blind fix: P2's J_s qdot prediction, a short loss
+    predicted through). Only stereo fixes enter the rotation estimate.
 
     Timing (design choice): ``X_s``, ``p_ClT``, ``J_img`` and ``valid`` are
     pure output computations (direct feedthrough from the three pixel
@@ -128,13 +129,21 @@ class StereoVisualSpace(LeafSystem):
             None).
         estimate_rotation: fit R_ClW at the samples (else it stays
             ``initial_R_ClW``; the monocular fix still runs).
-        max_monocular_time: how long after the last stereo fix [s] one
-            image alone still gives the point (its depth is dead reckoned
-            from the arm's motion, so it drifts with R_ClW's error).
-        max_blind_time: how long after the last stereo fix [s] the
-            prediction alone gives the point while neither image sees the
-            marker (0: not at all; it drifts with R_ClW's error in all
-            three directions).
+        max_monocular_travel: how far [m] the arm's point ``p_WT`` may
+            have moved since the last stereo fix while one image alone
+            still gives the point. Its depth is dead reckoned from the
+            arm's motion, so it drifts by the nominal models' error
+            (R_ClW's and the rig's scale, a few per cent) times that
+            motion, not with time: a marker hidden in one image through a
+            slow push is followed to its end (wide seed 1019, its own
+            wrist hiding it in the right image for 10 s).
+        max_blind_time: how long after either image last saw the marker
+            [s] the prediction alone gives the point while neither image
+            sees it (0: not at all; it drifts in all three directions).
+            Counted from the last stereo fix only, a marker followed in
+            one image for longer than this was lost at once when the
+            other image lost it too, and the arms held with nothing left
+            to back off from (wide seed 1016).
     """
 
     def __init__(
@@ -152,7 +161,7 @@ class StereoVisualSpace(LeafSystem):
         max_residual=_DEFAULT_ESTIMATOR.max_residual,
         keep_on_reset=_DEFAULT_ESTIMATOR.keep_on_reset,
         estimate_rotation=True,
-        max_monocular_time=5.0,
+        max_monocular_travel=0.15,
         max_blind_time=0.0,
     ):
         super().__init__()
@@ -166,7 +175,7 @@ class StereoVisualSpace(LeafSystem):
         self._min_separation = float(min_separation)
         self._max_residual = float(max_residual)
         self._keep_on_reset = int(keep_on_reset)
-        self._max_monocular_time = float(max_monocular_time)
+        self._max_monocular_travel = float(max_monocular_travel)
         self._max_blind_time = float(max_blind_time)
         self._estimate_rotation = bool(estimate_rotation)
 
@@ -187,8 +196,9 @@ class StereoVisualSpace(LeafSystem):
         # [number of stored pairs, next slot to write].
         self._count_index = self.DeclareDiscreteState(2)
         # The reference of the monocular prediction: [p_WT (3), p_ClT (3),
-        # time of the last stereo fix, 1 once there is one].
-        self._fix_index = self.DeclareDiscreteState(8)
+        # time of the last stereo fix, 1 once there is one, time either
+        # image last saw the marker, p_WT at the last stereo fix (3)].
+        self._fix_index = self.DeclareDiscreteState(12)
         # The monocular fix: [p_ClT (3), 1 when it holds].
         self._mono_index = self.DeclareDiscreteState(4)
 
@@ -356,12 +366,17 @@ class StereoVisualSpace(LeafSystem):
         left_seen, right_seen = self._seen(context)
         finite = bool(np.all(np.isfinite(p_WT)))
         if stereo[0] and finite:
-            fix = np.concatenate([p_WT, stereo[1], [t, 1.0]])
+            fix = np.concatenate([p_WT, stereo[1], [t, 1.0, t], p_WT])
         elif finite and fix[7] > 0.5 and not (left_seen and right_seen):
             # One image: the monocular fix; neither: the blind fix.
             one = left_seen != right_seen
-            limit = self._max_monocular_time if one else self._max_blind_time
-            if (one or limit > 0.0) and t - fix[6] <= limit:
+            near = (
+                np.linalg.norm(p_WT - fix[9:12]) <= self._max_monocular_travel
+            )
+            blind = self._max_blind_time > 0.0 and (
+                t - fix[8] <= self._max_blind_time
+            )
+            if near and (one or blind):
                 p_ClT = predicted_point(
                     p_ClT0=fix[3:6],
                     p_WT0=fix[:3],
@@ -377,6 +392,7 @@ class StereoVisualSpace(LeafSystem):
                         rig=self._rig, side=side, uv=uv, p_ClQ=p_ClT
                     )
                     fix[:6] = np.concatenate([p_WT, p_ClT])  # the next one's
+                    fix[8] = t
                 mono = np.concatenate([p_ClT, [1.0]])
         discrete_state.get_mutable_vector(self._fix_index).SetFromVector(fix)
         discrete_state.get_mutable_vector(self._mono_index).SetFromVector(mono)

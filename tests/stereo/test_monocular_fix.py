@@ -120,22 +120,49 @@ def test_a_wrong_rotation_errs_along_the_ray_only(
     assert 1e-4 < error < np.radians(10.0) * np.linalg.norm(MOVE_W)
 
 
-def test_no_fix_without_a_stereo_one_or_after_max_time(
+def test_no_fix_without_a_stereo_one_or_beyond_max_travel(
     true_rig, cameras, camera_pose
 ):
+    """One image gives the point only after a stereo fix and while the arm
+    has moved less than max_monocular_travel since it, however long."""
     kw = dict(rig=true_rig, camera_pose=camera_pose)
-    dut, context = _dut(true_rig, cameras, camera_pose[0], max_monocular_time=1)
+    dut, context = _dut(
+        true_rig, cameras, camera_pose[0], max_monocular_travel=0.1
+    )
     # Never seen in both images: one image alone gives nothing.
     _frame(dut, context, p_W=P_W0, seen=(True, False), t=0.0, **kw)
     assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
     _frame(dut, context, p_W=P_W0, seen=(True, True), t=0.04, **kw)
-    _frame(dut, context, p_W=P_W0, seen=(False, True), t=1.0, **kw)
-    assert dut.GetOutputPort("valid").Eval(context)[0] == 1.0
-    _frame(dut, context, p_W=P_W0, seen=(False, True), t=1.08, **kw)
+    step = np.array([0.0, 0.0095, 0.0])  # 10 steps: 0.095 m.
+    for k in range(1, 11):
+        _frame(dut, context, p_W=P_W0 + k * step, seen=(False, True), t=k, **kw)
+        assert dut.GetOutputPort("valid").Eval(context)[0] == 1.0
+    _frame(dut, context, p_W=P_W0 + 11 * step, seen=(False, True), t=11, **kw)
     assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
-    # Neither image: nothing.
-    _frame(dut, context, p_W=P_W0, seen=(True, True), t=1.12, **kw)
-    _frame(dut, context, p_W=P_W0, seen=(False, False), t=1.16, **kw)
+    # Neither image: nothing (max_blind_time 0).
+    _frame(dut, context, p_W=P_W0, seen=(True, True), t=12.0, **kw)
+    _frame(dut, context, p_W=P_W0, seen=(False, False), t=12.04, **kw)
+    assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
+
+
+def test_the_blind_fix_counts_from_the_last_sight_in_either_image(
+    true_rig, cameras, camera_pose
+):
+    """A marker followed in one image for longer than max_blind_time is
+    still predicted for max_blind_time once neither image sees it."""
+    kw = dict(rig=true_rig, camera_pose=camera_pose)
+    dut, context = _dut(true_rig, cameras, camera_pose[0], max_blind_time=1)
+    _frame(dut, context, p_W=P_W0, seen=(True, True), t=0.0, **kw)
+    _frame(dut, context, p_W=P_W0 + MOVE_W, seen=(True, False), t=3.0, **kw)
+    _frame(dut, context, p_W=P_W0 + MOVE_W, seen=(False, False), t=3.96, **kw)
+    assert dut.GetOutputPort("valid").Eval(context)[0] == 1.0
+    assert dut.GetOutputPort("seen").Eval(context)[0] == 0.0
+    np.testing.assert_allclose(
+        dut.GetOutputPort("p_ClT").Eval(context),
+        world_to_camera(P_W0 + MOVE_W, *camera_pose),
+        atol=1e-9,
+    )
+    _frame(dut, context, p_W=P_W0 + MOVE_W, seen=(False, False), t=4.04, **kw)
     assert dut.GetOutputPort("valid").Eval(context)[0] == 0.0
 
 
@@ -144,7 +171,7 @@ def test_neither_image_predicts_the_point_for_max_blind_time(
 ):
     """The blind fix: with neither image, the point is the last stereo fix
     moved by the arm's own motion (true rotation: the true point), for
-    max_blind_time since that fix; ``seen`` tells it apart."""
+    max_blind_time since then; ``seen`` tells it apart."""
     kw = dict(rig=true_rig, camera_pose=camera_pose)
     dut, context = _dut(true_rig, cameras, camera_pose[0], max_blind_time=1)
     _frame(dut, context, p_W=P_W0, seen=(True, True), t=0.0, **kw)

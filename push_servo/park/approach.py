@@ -196,12 +196,14 @@ def wait_step(
         arm.inward = move.push.y_obj.copy()
     if move.turn is not None:
         state.turning = True
-        state.turn_phi_plan = float(x[2])
-        state.turn_phi0 = np.nan
+        state.turn_H_plan = frame.H_IO.copy()
+        state.turn_T_plan = (
+            np.eye(3) if frame.transfer is None else frame.transfer
+        )
+        state.turn_H_start = np.full((3, 3), np.nan)
         state.turn_angle = 0.0
         state.turn_sense = move.turn.sense
         state.turn_target = move.turn.angle
-        state.turn_slope = move.turn.slope
         for i, arm in enumerate(state.arms):
             arm.point = move.turn.points[i].copy()
             arm.inward = move.turn.inward[i].copy()

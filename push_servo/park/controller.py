@@ -26,6 +26,7 @@ AdaptiveVisualTorqueController (P2 sec. III) -> torques.
 import dataclasses as dc
 
 import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer, PassThrough
 from pydrake.systems.sensors import ImageRgba8U
@@ -54,6 +55,7 @@ from push_servo.perception.tool_features import ToolFeatures
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.pusher_allocation import PusherAllocation
 from push_servo.scene.box_model import patch_square_in_face
+from push_servo.scene.parsing import MakeParser
 from push_servo.scene.scenario import ParkConfig
 
 
@@ -65,6 +67,8 @@ class NominalModels(NominalServo):
 
     box_size: tuple[float, float]
     box_height: float
+    image_size: tuple = ()
+    """The cameras' image (width, height), as they deliver it."""
 
 
 def marker_above_fingertip(*, plant) -> float:
@@ -76,6 +80,19 @@ def marker_above_fingertip(*, plant) -> float:
         for name in ("marker", "fingertip")
     ]
     return round(float(np.linalg.norm(p[0] - p[1])), 6)
+
+
+def marker_radius(*, tool_url: str) -> float:
+    """The radius (m) of the marker sphere (``marker_visual``) of the tool
+    model at ``tool_url``."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    MakeParser(plant=plant).AddModels(url=tool_url)
+    inspector = scene_graph.model_inspector()
+    for geometry in inspector.GetAllGeometryIds():
+        if inspector.GetName(geometry).endswith("marker_visual"):
+            return float(inspector.GetShape(geometry).radius())
+    raise ValueError(f"the tool model {tool_url} has no marker_visual")
 
 
 class TargetNotFound(ConfigError):
@@ -321,6 +338,10 @@ def BuildParkController(
                     marker_above_fingertip=d_mt,
                 ),
                 X_WB=tuple(arm.X_WB for arm in nominal.arms),
+                image_size=tuple(nominal.image_size),
+                marker_radius=0.0
+                if nominal.arms[0].cell is None
+                else marker_radius(tool_url=nominal.arms[0].cell.tool),
             ),
             config=config,
             period=period,

@@ -132,6 +132,10 @@ def make_nominal_models(
         **{f.name: getattr(servo, f.name) for f in dc.fields(NominalServo)},
         box_size=tuple(scenario.box.size[:2]),
         box_height=float(scenario.box.size[2]),
+        image_size=(
+            scenario.stereo_head.camera.width,
+            scenario.stereo_head.camera.height,
+        ),
     )
 
 

@@ -235,12 +235,13 @@ class SupervisorState:
 
     Turn first: ``turning`` while it is under way, ``turned`` once done,
     ``turns_in_a_row`` since the last push, its ``turn_sense`` (+1 / -1,
-    object frame), ``turn_phi_plan`` (phi_bar when it was planned),
-    ``turn_phi0`` (phi_bar at its start), ``turn_H0`` and
-    ``turn_T0`` (the top face's homography and the target transfer at
-    contact), ``turn_angle`` (commanded), the
-    planned ``turn_target`` (rad) and ``turn_slope`` (the sign of
-    d phi_bar / d angle).
+    object frame), ``turn_H_plan`` and ``turn_T_plan`` (the top face's
+    homography and the target transfer when it was planned),
+    ``turn_H_start`` (the homography at its first frame; NaN before),
+    ``turn_H0`` and ``turn_T0`` (the homography and the transfer at
+    contact), ``turn_angle`` (commanded) and the planned ``turn_target``
+    (rad). The box's turn is measured between homographies
+    (``box_rotation.turn_since``).
     """
 
     phase: Phase = _scalar(Phase, Phase.WAIT)
@@ -273,13 +274,13 @@ class SupervisorState:
     turning: bool = _scalar(bool, False)
     turned: bool = _scalar(bool, False)
     turn_sense: int = _scalar(int)
-    turn_phi_plan: float = _scalar()
-    turn_phi0: float = _scalar()
+    turn_H_plan: np.ndarray = _vector((3, 3))
+    turn_T_plan: np.ndarray = _vector((3, 3))
+    turn_H_start: np.ndarray = _vector((3, 3))
     turn_H0: np.ndarray = _vector((3, 3))
     turn_T0: np.ndarray = _vector((3, 3))
     turn_angle: float = _scalar()
     turn_target: float = _scalar()
-    turn_slope: float = _scalar()
     lost_time: float = _scalar()
     unseen_time: float = _scalar()
     blocked_time: float = _scalar()
@@ -427,6 +428,11 @@ class SupervisorModels:
     """Each arm's base on the table (the cell's layout, as
     ``NominalArm.X_WB``), in the supervisor's arm order; empty: unknown
     (the reach test then takes the rotation estimates alone)."""
+    image_size: tuple = ()
+    """The cameras' image (width, height) in pixels, what they deliver (not
+    calibration); empty: unknown (``park.edge_guard`` then does nothing)."""
+    marker_radius: float = 0.0
+    """The tool marker's radius in the nominal tool model (m; 0: unknown)."""
 
 
 @dc.dataclass(frozen=True)

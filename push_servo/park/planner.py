@@ -25,6 +25,8 @@ corners, the arms' markers) and the nominal box size:
    turn after which a push is predicted to end nearest the goal, unless
    the push from here ends nearer. After the turn the planner runs again
    on the new image.
+7. When nothing of steps 1-4 is left, the turn in place to the goal
+   heading (``heading_turn``), before a refusal.
 5. Each pushing point goes to the arm whose marker is nearer (image).
 6. With a reach test (``park.reach``), every contact asked of an arm is
    within its reach: a push's pushing points where the push starts (at
@@ -47,7 +49,7 @@ from push_servo.park.arms_side import (
     assign_pushers,
 )
 from push_servo.park.couple_turn import TurnPlan, couple_turn, plan_turn
-from push_servo.park.goal_position import at_goal_position
+from push_servo.park.goal_position import at_goal_position, goal_offset_m
 from push_servo.pushing.box_rotation import (
     heading_error,
     state_after_turn,
@@ -379,8 +381,68 @@ def plan(
         if found is not None and not _nearer(move, found[2]):
             return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
     if move is None:
+        if may_turn and config.turn_first:
+            turn = heading_turn(
+                H_IO=H_IO,
+                target_corners=target_corners,
+                p_arms=p_arms,
+                size=size,
+                config=config,
+                within_reach=within_reach,
+            )
+            if turn is not None:
+                return turn
         return Refused(reason=NO_PUSH)
     return move
+
+
+def heading_turn(
+    *,
+    H_IO,
+    target_corners,
+    p_arms,
+    size,
+    config: ParkConfig,
+    within_reach: WithinReach | None = None,
+) -> Move | None:
+    """Step 7, the last resort before a refusal: with no push from here
+    and no turn after which one helps, the turn in place to the goal
+    heading, when the heading is off by ``phi_tol_deg`` or more and the
+    arms make that turn (``couple_turn``); else None. A turn leaves the
+    centre where it is, so the box ends nearer its goal pose than it
+    stands. Wide seed 1012 stood 6.6 mm from its goal's position (just
+    beyond ``AT_GOAL_M``) with its heading 10.6 deg off and was refused.
+    The verdict is the turn's own: not converged, the position error left
+    (``goal_offset_m``), no yaw error."""
+    target = np.asarray(target_corners, float).reshape(4, 2)
+    angle, slope = turn_to_zero(
+        H_IO=H_IO,
+        target_corners=target,
+        size=size,
+        y_obj=np.array([0.0, 1.0]),
+        component=2,
+    )
+    degrees = abs(math.degrees(angle))
+    if not config.phi_tol_deg <= degrees <= TURN_SEARCH_DEG:
+        return None
+    turn = couple_turn(
+        H_IO=H_IO,
+        size=size,
+        p_arms=p_arms,
+        angle=angle,
+        slope=slope,
+        config=config,
+        within_reach=within_reach,
+    )
+    if turn is None:
+        return None
+    offset = goal_offset_m(H_IO=H_IO, target_corners=target)
+    push = PushPlan(y_obj=-turn.inward[0], p_obj=turn.points)
+    return _turn_move(
+        searched=(turn, push, np.array([0.0, offset, 0.0, 0.0])),
+        H_IO=H_IO,
+        p_arms=p_arms,
+    )
 
 
 def _final_turn(*, search, H_IO, p_arms, may_turn: bool) -> Move | Refused:

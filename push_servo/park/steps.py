@@ -26,6 +26,7 @@ from push_servo.park.approach import (
     wait_step,
 )
 from push_servo.park.camera_move import follow_camera_move
+from push_servo.park.edge_guard import keep_in_view
 from push_servo.park.frame import Frame
 from push_servo.park.phases import (
     MOVES,
@@ -163,6 +164,7 @@ def advance(
             return dc.replace(state, phase=moved)
         track_still_box(seen, state)
         refit_plane(seen, state, rig=setup.models.rig)
+        keep_in_view(seen, state, setup)
         state, phase = STEPS[phase](frame, state, setup)
         if phase != state.phase and phase not in TRANSITIONS[state.phase]:
             raise RuntimeError(

@@ -6,9 +6,10 @@ opposite pushes also hold the box in place. The commanded angle grows at
 ``turn_rate_deg_s`` up to the planned turn, and never more than
 ``turn_lead_deg`` ahead of the box's measured turn; the pushers follow
 that angle, not the box, so a box that runs ahead is not chased. They
-press ``turn_press`` into the faces. The box's turn is measured by the
-change of ``phi_bar``, from its value when the turn was planned (what
-the approach and the contact turned counts). Done when it stays within
+press ``turn_press`` into the faces. The box's turn is measured between
+the top face's homographies (``box_rotation.turn_since``, metric), from
+the one when the turn was planned (what the approach and the contact
+turned counts). Done when it stays within
 ``turn_tolerance`` of the planned angle (``turn_tol_deg`` for a turn
 before a push, less for the planner's few-degree final turn at the goal)
 or beyond for ``settle_time``, when it stops growing for
@@ -33,14 +34,13 @@ from push_servo.park.phases import (
     Phase,
     Setup,
     SupervisorState,
-    target_in_view,
 )
 from push_servo.park.push_phase import over_budget, update_stall
 from push_servo.park.top_plane import point_above
 from push_servo.pushing.box_rotation import (
-    heading_error,
     homography_after_zoom,
     rotated_point,
+    turn_since,
 )
 from push_servo.pushing.pushing_points import object_to_image
 
@@ -73,16 +73,20 @@ def turn_step(
     """TURN: one update of the turn in place (module docstring)."""
     state = state.copy()
     config, models = setup.config, setup.models
-    phi = heading_error(
-        corners=frame.corners_left.ravel(),
-        target_corners=target_in_view(models=models, transfer=frame.transfer),
-        size=models.box_size,
-    )
     sense = state.turn_sense
-    if not np.isfinite(state.turn_phi0):
-        state.turn_phi0 = phi
+
+    def since(H, T):  # The box's turn in the planned sense since H.
+        if frame.transfer is not None:
+            # The cameras may have zoomed since.
+            H = homography_after_zoom(H_IO=H, T_then=T, T_now=frame.transfer)
+        return sense * turn_since(
+            H_then=H, corners=frame.corners_left, size=models.box_size
+        )
+
+    if not np.all(np.isfinite(state.turn_H_start)):
+        state.turn_H_start = frame.H_IO.copy()
         # What the approach and the contact turned already counts.
-        before = (phi - state.turn_phi_plan) * state.turn_slope * sense
+        before = since(state.turn_H_plan, state.turn_T_plan)
         if np.isfinite(before):
             planned = state.turn_target
             state.turn_target = planned - before
@@ -95,7 +99,7 @@ def turn_step(
                 state.reset_stall()
                 return start_retreat(frame, state, setup)
     goal = state.turn_target
-    turned = (phi - state.turn_phi0) * state.turn_slope * sense
+    turned = since(state.turn_H_start, state.turn_T0)
     tol = turn_tolerance(angle=goal, config=config)
     state.settle = state.settle + setup.period if turned > goal - tol else 0.0
     # The stall monitor sees the angle left to turn as its phi (and a

@@ -58,6 +58,30 @@ def rotated_point(*, p_obj, angle: float) -> np.ndarray:
     return rotation_matrix(angle) @ np.asarray(p_obj, float)
 
 
+def turn_since(*, H_then, corners, size) -> float:
+    """How far (rad, signed, in the object frame of ``H_then``) the box has
+    turned since its top face's homography was ``H_then``: the rotation
+    of the least-squares rigid fit of its nominal corners onto the
+    corners now taken back through ``H_then`` (the top face stays on its
+    plane, so that map is metric: no calibration).
+
+    ``phi_bar``, an angle in the image, is not: from a head 37 deg above
+    the table (wide seed 1015) a 36 deg turn changed it by 27 deg, and a
+    turn measured so ran 14 deg past its plan.
+    """
+    H_then = np.asarray(H_then, float)
+    if not np.all(np.isfinite(H_then)) or abs(np.linalg.det(H_then)) < 1e-12:
+        return math.nan
+    q = apply_homography(
+        H=np.linalg.inv(H_then), p=np.asarray(corners, float).reshape(4, 2)
+    )
+    c = canonical_corners(size=size)
+    q = q - q.mean(axis=0)
+    cross = float(np.sum(c[:, 0] * q[:, 1] - c[:, 1] * q[:, 0]))
+    dot = float(np.sum(c[:, 0] * q[:, 0] + c[:, 1] * q[:, 1]))
+    return math.atan2(cross, dot)
+
+
 def heading_error(*, corners, target_corners, size) -> float:
     """``phi_bar`` (rad) of ``corners`` against ``target_corners``."""
     state = polar_state_from_corners(

@@ -13,6 +13,7 @@ from push_servo.park.planner import (
     AT_GOAL_NO_TURN,
     AT_GOAL_NO_TURN_NOW,
     Refused,
+    heading_turn,
     plan,
 )
 from push_servo.park.turn_phase import turn_tolerance
@@ -109,3 +110,43 @@ def test_a_turn_is_done_within_a_quarter_of_its_angle(angle, expected):
     config = Bench().setup.config
     dut = turn_tolerance(angle=math.radians(angle), config=config)
     assert math.degrees(dut) == pytest.approx(expected)
+
+
+def _heading_turn(pose, **kw):
+    bench = Bench()
+    size = bench.size[:2]
+    corners, _ = bench.corners(pose=pose)
+    H_IO = object_homography(corners=corners, size=size)
+    return heading_turn(
+        H_IO=H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=bench.frame(t=0.0, pose=pose).markers,
+        size=size,
+        config=bench.setup.config,
+        **kw,
+    )
+
+
+@pytest.mark.parametrize("degrees", [10.6, -6.0])
+def test_the_last_resort_turn_takes_the_heading_and_keeps_the_offset(
+    degrees,
+):
+    """7 mm from the goal's position (beyond ``AT_GOAL_M``) with the
+    heading off: the last resort before a refusal turns the box in place
+    by the heading error (to 0.1 deg) and predicts the offset that is
+    left (the ground truth's 7 mm, to 0.1 mm) with no yaw error."""
+    pose = (GOAL[0] - 0.007, GOAL[1], GOAL[2] + degrees)
+    assert 0.007 > AT_GOAL_M
+    dut = _heading_turn(pose)
+    assert dut is not None and dut.turn is not None
+    turned = math.degrees(dut.turn.sense * dut.turn.angle)
+    assert abs(turned) == pytest.approx(abs(degrees), abs=0.1)
+    np.testing.assert_allclose(dut.prediction, [0, 0.007, 0, 0], atol=1e-4)
+
+
+def test_no_last_resort_turn_for_a_heading_within_tolerance_or_out_of_reach():
+    config = Bench().setup.config
+    within = config.phi_tol_deg / 2
+    assert _heading_turn((GOAL[0] - 0.007, GOAL[1], GOAL[2] + within)) is None
+    pose = (GOAL[0] - 0.007, GOAL[1], GOAL[2] + 10.0)
+    assert _heading_turn(pose, within_reach=lambda arm, p: False) is None

@@ -11,6 +11,7 @@ from push_servo.pushing.box_rotation import (
     homography_after_zoom,
     rotated_point,
     state_after_turn,
+    turn_since,
     turn_to_zero,
     turned_corners,
 )
@@ -177,3 +178,50 @@ def test_homography_after_zoom_follows_the_zoomed_camera():
         H=zoom(1.2 / 1.05), p=apply_homography(H=H_IO, p=q)
     )
     np.testing.assert_allclose(apply_homography(H=dut, p=q), seen_now)
+
+
+# A camera 37 deg above the table, 2.3 m from the box (f = 1500 px): the
+# view of wide seed 1015, where the image angle is far from metric.
+def _oblique_H_IW():
+    elevation = math.radians(37.0)
+    distance, f = 2.3, 1500.0
+    # Camera axes in the world: x along -y_W, z (forward) looking down at
+    # the box from the +x side at ``elevation``.
+    z = np.array([-math.cos(elevation), 0.0, -math.sin(elevation)])
+    x = np.array([0.0, -1.0, 0.0])
+    y = np.cross(z, x)
+    R_CW = np.vstack([x, y, z])
+    p_W_box = np.array([0.5, 0.0, 0.0])
+    p_WC = p_W_box - distance * z
+    K = np.array([[f, 0, 512.0], [0, f, 384.0], [0, 0, 1.0]])
+    # Points (x, y, 0) of the table: columns x, y and the origin.
+    M = np.column_stack([R_CW[:, 0], R_CW[:, 1], -R_CW @ p_WC])
+    return K @ M
+
+
+@pytest.mark.parametrize("H_IW", [H_PROJECTIVE, H_DOWN, _oblique_H_IW()])
+@pytest.mark.parametrize("turn_deg", [-36.0, 5.0, 27.2])
+def test_turn_since_is_the_turn_of_the_box_in_any_view(H_IW, turn_deg):
+    """The box turned (and shifted by 2 cm, as a couple leaves it) gives
+    back its turn to 1e-9 from the two homographies alone, however
+    oblique the view."""
+    pose = (0.5, 0.02, math.radians(-24.3))
+    H_then, _ = _corners(H_IW, pose)
+    turned = (0.51, 0.035, pose[2] + math.radians(turn_deg))
+    _, corners = _corners(H_IW, turned)
+    dut = turn_since(H_then=H_then, corners=corners, size=SIZE)
+    assert math.degrees(dut) == pytest.approx(turn_deg, abs=1e-9)
+
+
+def test_the_image_heading_is_no_measure_of_a_turn_in_an_oblique_view():
+    """Why the turn is measured by ``turn_since``: in the oblique view a
+    36 deg turn changes ``phi_bar`` by degrees less or more."""
+    H_IW = _oblique_H_IW()
+    pose = (0.5, 0.02, math.radians(-24.3))
+    _, target = _corners(H_IW, (0.6, 0.1, math.radians(-37.2)))
+    _, before = _corners(H_IW, pose)
+    _, after = _corners(H_IW, (pose[0], pose[1], pose[2] - math.radians(36)))
+    change = heading_error(
+        corners=after, target_corners=target, size=SIZE
+    ) - heading_error(corners=before, target_corners=target, size=SIZE)
+    assert abs(abs(math.degrees(change)) - 36.0) > 3.0

@@ -382,8 +382,11 @@ def worth_another_move(frame: Frame, setup: Setup) -> bool:
     take: ``rho`` above ``terminal_rho_px`` (below it P1's law is already
     in its last, turning part, and a new approach would end no nearer),
     ``|phi|`` above twice ``turn_tol_deg`` (a turn in place can take it),
-    or, at the goal's position (``at_goal``), ``|phi|`` above
-    ``phi_tol_deg`` (the planner's final turn takes it).
+    at the goal's position (``at_goal``), ``|phi|`` above
+    ``phi_tol_deg`` (the planner's final turn takes it), or the box not
+    at its goal's position: ``rho`` in pixels says nothing of metres, and
+    under ``terminal_rho_px`` shipped seed 6453 (a 455 px lens) stood
+    15.7 mm beside its goal, 5.2 px.
     """
     config = setup.config
     x = frame.polar_state
@@ -394,6 +397,7 @@ def worth_another_move(frame: Frame, setup: Setup) -> bool:
         float(x[0]) > config.terminal_rho_px
         or phi_deg > 2.0 * config.turn_tol_deg
         or (phi_deg > config.phi_tol_deg and at_goal(frame, setup))
+        or not at_goal(frame, setup)
     )
 
 

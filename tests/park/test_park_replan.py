@@ -258,20 +258,41 @@ def test_the_retreat_needs_only_the_markers():
     assert state.outcome == Outcome.PARKED
 
 
-def test_a_push_stalled_near_the_goal_is_not_redone():
-    # Progress made, but what is left (5 px, 1 deg) is the law's last part:
-    # a new approach would end no nearer, so the episode ends.
+GOAL = (0.74, 0.0, 90.0)  # the default goal
+
+
+def _stall_near_the_goal(*, pose):
+    """The phases of a push that made progress and stalls at 5 px and
+    0.5 deg (the law's last part) with the box at ``pose``."""
     bench = Bench()
     state = into_push(bench)
-    state, visited = step_until(
+    return step_until(
         bench,
         state,
         lambda s: s.phase in (Phase.WAIT, Phase.FAILED),
         t_max=state.t_last + 30.0,
-        polar=lambda s, t: [5.0, 0.0, np.radians(1.5)],
+        pose=pose,
+        polar=lambda s, t: [5.0, 0.0, np.radians(0.5)],
+    )
+
+
+def test_a_push_stalled_at_the_goal_position_is_not_redone():
+    # What is left (5 px, 0.5 deg, 3 mm from the goal's position) is the
+    # law's last part: a new approach would end no nearer.
+    state, visited = _stall_near_the_goal(
+        pose=(GOAL[0] + 0.003, GOAL[1], GOAL[2] + 0.5)
     )
     assert visited == [Phase.PUSH, Phase.RETREAT, Phase.FAILED]
     assert state.outcome == Outcome.PUSH_STALLED
+
+
+def test_a_push_stalled_beside_the_goal_plans_again():
+    # The same 5 px with the box 15 mm beside its goal (shipped seed 6453,
+    # a wide lens): pixels say nothing of metres, so another move.
+    state, visited = _stall_near_the_goal(
+        pose=(GOAL[0], GOAL[1] + 0.015, GOAL[2] + 0.5)
+    )
+    assert visited == [Phase.PUSH, Phase.RETREAT, Phase.WAIT]
 
 
 def test_the_box_hidden_in_one_image_while_turning_is_no_camera_move():

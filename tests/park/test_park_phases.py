@@ -371,13 +371,15 @@ def test_a_push_that_only_creeps_ends_at_its_time_budget():
 
 
 def test_an_overdue_push_with_nothing_left_to_take_is_named():
-    """A push that creeps but is overdue near the goal (rho under
-    terminal_rho_px, phi small): no other move can take what is left, and
-    the episode ends with the outcome "push overdue"."""
+    """A push that creeps but is overdue at the goal's position (rho under
+    terminal_rho_px, phi small, the box 3 mm from the goal's centre): no
+    other move can take what is left, and the episode ends with the
+    outcome "push overdue"."""
     bench = Bench()
     state = _pushing(bench)
     state.move_rho = 9.0
     t0 = state.t_last
+    goal = bench.scenario.box.goal
 
     def creeping(s, t):
         if s.phase not in (Phase.PUSH, Phase.RETREAT):
@@ -386,7 +388,7 @@ def test_an_overdue_push_with_nothing_left_to_take_is_named():
 
     state, visited = _run(
         bench,
-        pose=START,
+        pose=(goal[0] + 0.003, goal[1], goal[2]),
         state=state,
         until=lambda s: s.phase in (Phase.DONE, Phase.FAILED),
         t_max=t0 + 60.0,
@@ -610,11 +612,13 @@ def test_features_lost_for_too_long_end_the_episode():
 
 
 def test_no_face_towards_the_arms_is_refused():
+    # The start's position with the goal heading: no turn to the goal
+    # heading either (``planner.heading_turn``).
     config = dc.replace(ParkConfig(), arm_side_cone_deg=0.1)
     bench = Bench(config=config)
     state, visited = _run(
         bench,
-        pose=START,
+        pose=(START[0], START[1], bench.scenario.box.goal[2]),
         until=lambda s: s.phase in (Phase.DONE, Phase.FAILED),
     )
     assert visited == [Phase.WAIT, Phase.FAILED]

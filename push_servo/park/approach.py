@@ -396,7 +396,9 @@ def worth_another_move(frame: Frame, setup: Setup) -> bool:
     return (
         float(x[0]) > config.terminal_rho_px
         or phi_deg > 2.0 * config.turn_tol_deg
-        or (phi_deg > config.phi_tol_deg and at_goal(frame, setup))
+        # At the goal's position |phi| over phi_tol_deg (the final turn),
+        # anywhere else whatever |phi| is.
+        or phi_deg > config.phi_tol_deg
         or not at_goal(frame, setup)
     )
 

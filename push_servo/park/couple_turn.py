@@ -28,14 +28,13 @@ class TurnPlan:
     ``points`` and ``inward``: each arm's contact point and push direction
     (object coordinates, in the supervisor's arm order). ``sense``: +1
     counter-clockwise (object frame), -1 clockwise. ``angle``: how far
-    (rad, > 0). ``slope``: the sign of ``d phi_bar / d angle``.
+    (rad, > 0).
     """
 
     points: np.ndarray
     inward: np.ndarray
     sense: int
     angle: float
-    slope: float
 
 
 def couple_turn(
@@ -44,7 +43,6 @@ def couple_turn(
     size,
     p_arms,
     angle: float,
-    slope: float,
     config: ParkConfig,
     within_reach: WithinReach | None = None,
 ) -> TurnPlan | None:
@@ -76,7 +74,6 @@ def couple_turn(
         inward=couple.inward,
         sense=sense,
         angle=abs(angle),
-        slope=slope,
     )
 
 
@@ -95,7 +92,7 @@ def plan_turn(
     when the push is predicted to park and the turn would be under
     ``turn_above_deg``, when it would be under ``turn_tol_deg``, or when
     no pair of faces looks at the two arms (or none within reach)."""
-    angle, slope = turn_to_zero(
+    angle, _ = turn_to_zero(
         H_IO=H_IO,
         target_corners=target_corners,
         size=size,
@@ -113,7 +110,6 @@ def plan_turn(
         size=size,
         p_arms=p_arms,
         angle=angle,
-        slope=slope,
         config=config,
         within_reach=within_reach,
     )

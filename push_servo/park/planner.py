@@ -164,6 +164,19 @@ def _verdict(pred) -> np.ndarray:
     )
 
 
+def _goal_heading_turn(*, H_IO, target, size) -> float:
+    """The turn in place (rad, signed, object frame) that gives the box
+    the goal's heading (``turn_to_zero`` of ``phi_bar``)."""
+    angle, _ = turn_to_zero(
+        H_IO=H_IO,
+        target_corners=target,
+        size=size,
+        y_obj=np.array([0.0, 1.0]),
+        component=2,
+    )
+    return angle
+
+
 def _candidate_turns(*, H_IO, target, size, at_goal, config):
     """The turns ``search_turn`` tries (signed, rad), in order: the one
     that gives the goal heading (``turn_to_zero``) when the box is at the
@@ -171,13 +184,7 @@ def _candidate_turns(*, H_IO, target, size, at_goal, config):
     first."""
     angles = []
     if at_goal:
-        angle, _ = turn_to_zero(
-            H_IO=H_IO,
-            target_corners=target,
-            size=size,
-            y_obj=np.array([0.0, 1.0]),
-            component=2,
-        )
+        angle = _goal_heading_turn(H_IO=H_IO, target=target, size=size)
         if abs(angle) <= math.radians(TURN_SEARCH_DEG):
             angles.append(angle)
     for deg in range(TURN_SEARCH_STEP, TURN_SEARCH_DEG + 1, TURN_SEARCH_STEP):
@@ -222,14 +229,12 @@ def search_turn(
         H_IO=H_IO, target_corners=target
     )
 
-    def turn_by(angle, x):  # the couple's turn by ``angle``, x after it
-        sense = 1 if angle > 0.0 else -1
+    def turn_by(angle):  # the couple's turn by ``angle``
         return couple_turn(
             H_IO=H_IO,
             size=size,
             p_arms=p_arms,
             angle=angle,
-            slope=math.copysign(1.0, sense * (x[2] - x0[2])),
             config=config,
             within_reach=within_reach,
         )
@@ -258,11 +263,11 @@ def search_turn(
         if not (parked or converges):
             if predicted is not None:
                 error = _error(_verdict(predicted.prediction))
-                turn = turn_by(angle, x) if error < fallback_error else None
+                turn = turn_by(angle) if error < fallback_error else None
                 if turn is not None:  # The arms make this turn.
                     fallback, fallback_error = (turn, predicted), error
             continue
-        turn = turn_by(angle, x)
+        turn = turn_by(angle)
         if turn is None:
             continue
         if converges:
@@ -415,13 +420,7 @@ def heading_turn(
     The verdict is the turn's own: not converged, the position error left
     (``goal_offset_m``), no yaw error."""
     target = np.asarray(target_corners, float).reshape(4, 2)
-    angle, slope = turn_to_zero(
-        H_IO=H_IO,
-        target_corners=target,
-        size=size,
-        y_obj=np.array([0.0, 1.0]),
-        component=2,
-    )
+    angle = _goal_heading_turn(H_IO=H_IO, target=target, size=size)
     degrees = abs(math.degrees(angle))
     if not config.phi_tol_deg <= degrees <= TURN_SEARCH_DEG:
         return None
@@ -430,7 +429,6 @@ def heading_turn(
         size=size,
         p_arms=p_arms,
         angle=angle,
-        slope=slope,
         config=config,
         within_reach=within_reach,
     )

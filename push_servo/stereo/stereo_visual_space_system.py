@@ -196,9 +196,9 @@ class StereoVisualSpace(LeafSystem):
         # [number of stored pairs, next slot to write].
         self._count_index = self.DeclareDiscreteState(2)
         # The reference of the monocular prediction: [p_WT (3), p_ClT (3),
-        # time of the last stereo fix, 1 once there is one, time either
-        # image last saw the marker, p_WT at the last stereo fix (3)].
-        self._fix_index = self.DeclareDiscreteState(12)
+        # time either image last saw the marker, 1 once there is a stereo
+        # fix, p_WT at the last stereo fix (3)].
+        self._fix_index = self.DeclareDiscreteState(11)
         # The monocular fix: [p_ClT (3), 1 when it holds].
         self._mono_index = self.DeclareDiscreteState(4)
 
@@ -366,15 +366,15 @@ class StereoVisualSpace(LeafSystem):
         left_seen, right_seen = self._seen(context)
         finite = bool(np.all(np.isfinite(p_WT)))
         if stereo[0] and finite:
-            fix = np.concatenate([p_WT, stereo[1], [t, 1.0, t], p_WT])
+            fix = np.concatenate([p_WT, stereo[1], [t, 1.0], p_WT])
         elif finite and fix[7] > 0.5 and not (left_seen and right_seen):
             # One image: the monocular fix; neither: the blind fix.
             one = left_seen != right_seen
             near = (
-                np.linalg.norm(p_WT - fix[9:12]) <= self._max_monocular_travel
+                np.linalg.norm(p_WT - fix[8:11]) <= self._max_monocular_travel
             )
             blind = self._max_blind_time > 0.0 and (
-                t - fix[8] <= self._max_blind_time
+                t - fix[6] <= self._max_blind_time
             )
             if near and (one or blind):
                 p_ClT = predicted_point(
@@ -391,8 +391,7 @@ class StereoVisualSpace(LeafSystem):
                     p_ClT = nearest_on_ray(
                         rig=self._rig, side=side, uv=uv, p_ClQ=p_ClT
                     )
-                    fix[:6] = np.concatenate([p_WT, p_ClT])  # the next one's
-                    fix[8] = t
+                    fix[:7] = np.concatenate([p_WT, p_ClT, [t]])  # the next's
                 mono = np.concatenate([p_ClT, [1.0]])
         discrete_state.get_mutable_vector(self._fix_index).SetFromVector(fix)
         discrete_state.get_mutable_vector(self._mono_index).SetFromVector(mono)

@@ -41,6 +41,13 @@ class RotationEstimate(NamedTuple):
     """RMS [m] of the centred fit residual (B_i - C_B) - R_ClW (A_i - C_A);
     ``inf`` if no fit has been made yet."""
 
+    A_ClW: np.ndarray | None = None
+    """3x3 local map of the same window (``fit_A_ClW``): how a way of the
+    tool point in W shows in the nominal reconstruction; None: no fit."""
+
+    map_residual_rms: float = float("inf")
+    """RMS [m] of the centred residual of ``A_ClW``."""
+
 
 def _as_point_sets(p_WQ, p_ClQ):
     A = np.asarray(p_WQ, dtype=float).reshape(-1, 3)
@@ -84,6 +91,41 @@ def fit_R_ClW(*, p_WQ, p_ClQ):
     return V @ np.diag([1.0, 1.0, d]) @ U.T
 
 
+def fit_A_ClW(*, p_WQ, p_ClQ, R_ClW, prior_spread):
+    """The linear map ``A`` with ``B_i - C_B ~= A (A_i - C_A)``, drawn to
+    ``R_ClW`` where the window does not span: the minimiser of
+    ``sum |b_i - A a_i|^2 + n prior_spread^2 |A - R_ClW|_F^2`` (a, b
+    centred, n pairs), ``A = (B^T A + mu R)(A^T A + mu I)^-1``.
+
+    Why not the rotation alone: the nominal rig's focal lengths and
+    principal points are off independently in the two cameras, so its
+    reconstruction is a projective copy of the scene, stretched mostly
+    along the depth. Near one arm of shipped seed 6545 (a 513 px lens,
+    the nominal rig 572 / 626 px) the marker triangulated 1.77 m deep
+    where it stood at 1.27 m, and a true way in depth showed about twice
+    as long: a rotation (P2 eq. 15) cannot say so, the image Jacobian
+    (eq. 12) took the loop's gain in depth twice too high, and the arm
+    overshot its DOWN onto the table. Over the few decimetres of a
+    window the copy is close to linear, which this map is (the classic
+    estimated Jacobian of uncalibrated visual servoing). In a direction
+    the points span by much more than ``prior_spread`` (m, RMS) the data
+    decide; in one they do not span (a push at one height) the map is
+    the rotation's.
+    """
+    A, B = _as_point_sets(p_WQ, p_ClQ)
+    a, b = A - A.mean(axis=0), B - B.mean(axis=0)
+    mu = A.shape[0] * float(prior_spread) ** 2
+    R = np.asarray(R_ClW, dtype=float)
+    return (b.T @ a + mu * R) @ np.linalg.inv(a.T @ a + mu * np.eye(3))
+
+
+def map_residual_rms(*, p_WQ, p_ClQ, A_ClW):
+    """RMS [m] of the centred residual (B_i - C_B) - A_ClW (A_i - C_A)."""
+    A, B = _as_point_sets(p_WQ, p_ClQ)
+    r = (B - B.mean(axis=0)) - (A - A.mean(axis=0)) @ np.asarray(A_ClW).T
+    return float(np.sqrt(np.mean(np.sum(r**2, axis=1))))
+
+
 def fit_residual_rms(*, p_WQ, p_ClQ, R_ClW):
     """RMS [m] of the centred residual (B_i - C_B) - R_ClW (A_i - C_A)."""
     A, B = _as_point_sets(p_WQ, p_ClQ)
@@ -105,7 +147,9 @@ def point_spread(*, p):
 
 
 def estimate_R_ClW(*, p_WQ, p_ClQ, min_spread, min_pairs=3):
-    """Fits R_ClW, or returns None if the data are degenerate.
+    """Fits R_ClW (and the local map ``A_ClW``, ``fit_A_ClW`` with
+    ``prior_spread = min_spread``), or returns None if the data are
+    degenerate.
 
     Degenerate: fewer than max(3, min_pairs) pairs, or either point set has
     a second-principal-axis spread (``point_spread``) below min_spread [m].
@@ -120,7 +164,13 @@ def estimate_R_ClW(*, p_WQ, p_ClQ, min_spread, min_pairs=3):
         return None
     R_ClW = fit_R_ClW(p_WQ=A, p_ClQ=B)
     rms = fit_residual_rms(p_WQ=A, p_ClQ=B, R_ClW=R_ClW)
-    return RotationEstimate(R_ClW=R_ClW, residual_rms=rms)
+    A_ClW = fit_A_ClW(p_WQ=A, p_ClQ=B, R_ClW=R_ClW, prior_spread=min_spread)
+    return RotationEstimate(
+        R_ClW=R_ClW,
+        residual_rms=rms,
+        A_ClW=A_ClW,
+        map_residual_rms=map_residual_rms(p_WQ=A, p_ClQ=B, A_ClW=A_ClW),
+    )
 
 
 class SlidingWindowRotationEstimator:

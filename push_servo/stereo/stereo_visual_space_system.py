@@ -189,6 +189,11 @@ class StereoVisualSpace(LeafSystem):
         self._R_index = self.DeclareDiscreteState(
             BasicVector(np.asarray(R0, dtype=float).reshape(9))
         )
+        # The local map A_ClW of the window (rotation_estimator.fit_A_ClW),
+        # which the image Jacobian and the monocular fix take.
+        self._A_index = self.DeclareDiscreteState(
+            BasicVector(np.asarray(R0, dtype=float).reshape(9))
+        )
         # Residual RMS of the last fit [m]; -1 means "no fit yet".
         self._residual_index = self.DeclareDiscreteState(BasicVector([-1.0]))
         # Ring buffer of pairs: row k = [p_WT (3), p_ClT (3)].
@@ -314,6 +319,10 @@ class StereoVisualSpace(LeafSystem):
         value = context.get_discrete_state(self._R_index).get_value()
         return np.asarray(value).reshape(3, 3)
 
+    def _A_ClW(self, context):
+        value = context.get_discrete_state(self._A_index).get_value()
+        return np.asarray(value).reshape(3, 3)
+
     def _calc_X_s(self, context, output):
         valid, p_ClT = self._measure(context)
         X_s = np.zeros(3)
@@ -335,7 +344,7 @@ class StereoVisualSpace(LeafSystem):
         if valid:
             p_VT = to_visual_frame(cameras=self._cameras, p_ClQ=p_ClT)
             J_img = calc_J_img(
-                cameras=self._cameras, p_VQ=p_VT, R_ClW=self._R_ClW(context)
+                cameras=self._cameras, p_VQ=p_VT, R_ClW=self._A_ClW(context)
             )
         output.SetFromVector(J_img.reshape(9))
 
@@ -381,7 +390,7 @@ class StereoVisualSpace(LeafSystem):
                     p_ClT0=fix[3:6],
                     p_WT0=fix[:3],
                     p_WT=p_WT,
-                    R_ClW=self._R_ClW(context),
+                    R_ClW=self._A_ClW(context),
                 )
                 if one:
                     side = "left" if left_seen else "right"
@@ -437,7 +446,10 @@ class StereoVisualSpace(LeafSystem):
             min_spread=self._min_spread,
             min_pairs=self._min_pairs,
         )
-        if estimate is not None and estimate.residual_rms > self._max_residual:
+        if (
+            estimate is not None
+            and estimate.map_residual_rms > self._max_residual
+        ):
             # Pairs from two head poses: start the window again.
             keep = min(count, self._keep_on_reset)
             newest = [
@@ -457,6 +469,9 @@ class StereoVisualSpace(LeafSystem):
             discrete_state.get_mutable_vector(self._R_index).SetFromVector(
                 estimate.R_ClW.reshape(9)
             )
+            discrete_state.get_mutable_vector(self._A_index).SetFromVector(
+                estimate.A_ClW.reshape(9)
+            )
             discrete_state.get_mutable_vector(
                 self._residual_index
             ).SetFromVector([estimate.residual_rms])
@@ -469,6 +484,7 @@ class StereoVisualSpace(LeafSystem):
         return RotationEstimate(
             R_ClW=self._R_ClW(context).copy(),
             residual_rms=float("inf") if residual < 0.0 else float(residual),
+            A_ClW=self._A_ClW(context).copy(),
         )
 
     def get_num_pairs(self, context):
@@ -476,7 +492,9 @@ class StereoVisualSpace(LeafSystem):
         return int(round(context.get_discrete_state(self._count_index)[0]))
 
     def set_initial_rotation(self, context, R_ClW):
-        """Sets the rotation estimate in ``context`` (e.g. a rough guess)."""
-        context.get_mutable_discrete_state(self._R_index).SetFromVector(
-            np.asarray(R_ClW, dtype=float).reshape(9)
-        )
+        """Sets the rotation estimate in ``context`` (e.g. a rough guess),
+        and the local map to it."""
+        for index in (self._R_index, self._A_index):
+            context.get_mutable_discrete_state(index).SetFromVector(
+                np.asarray(R_ClW, dtype=float).reshape(9)
+            )

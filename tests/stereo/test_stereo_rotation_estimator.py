@@ -7,6 +7,7 @@ from stereo_test_helpers import rotation_about, rotation_angle_deg, sample_box
 from push_servo.stereo.rotation_estimator import (
     SlidingWindowRotationEstimator,
     estimate_R_ClW,
+    fit_A_ClW,
     fit_R_ClW,
     paper_eq15_rotation,
     point_spread,
@@ -64,6 +65,53 @@ def test_planar_data_is_enough(truth):
     assert rotation_angle_deg(result.R_ClW, R_ClW) < 1.0
 
 
+def _stretched(R_ClW):
+    """A far head's nominal reconstruction near the arm: ways rotated,
+    stretched 1.9 times along the depth and sheared."""
+    S = np.diag([1.0, 1.0, 1.9]) + 0.15 * np.triu(np.ones((3, 3)), 1)
+    return S @ R_ClW
+
+
+def test_the_local_map_takes_a_stretched_reconstruction(truth):
+    """Over a window that spans all three directions the map is the
+    reconstruction's linear map (to the prior's pull), where the rotation
+    of eq. (15) cannot take the stretch."""
+    R_ClW, p_ClWo = truth
+    M = _stretched(R_ClW)
+    rng = np.random.default_rng(7)
+    p_W = sample_box(rng, LOW, HIGH, 50)
+    p_Cl = p_W @ M.T + p_ClWo + rng.normal(scale=1e-3, size=p_W.shape)
+    result = estimate_R_ClW(p_WQ=p_W, p_ClQ=p_Cl, min_spread=0.01)
+    error = np.linalg.norm(result.A_ClW - M) / np.linalg.norm(M)
+    rotation_error = np.linalg.norm(result.R_ClW - M) / np.linalg.norm(M)
+    assert error < 0.02, error
+    assert rotation_error > 0.25, rotation_error
+    assert result.map_residual_rms < 0.2 * result.residual_rms
+    # Exact data and no prior give the map back to round-off.
+    exact = p_W @ M.T + p_ClWo
+    np.testing.assert_allclose(
+        fit_A_ClW(p_WQ=p_W, p_ClQ=exact, R_ClW=R_ClW, prior_spread=0.0),
+        M,
+        atol=1e-12,
+    )
+
+
+def test_the_local_map_is_the_rotation_where_the_window_does_not_span(truth):
+    """A push at one height spans no vertical: there the map is the
+    rotation's, across it the data's."""
+    R_ClW, p_ClWo = truth
+    M = _stretched(R_ClW)
+    rng = np.random.default_rng(8)
+    high = HIGH.copy()
+    high[2] = LOW[2]
+    p_W = sample_box(rng, LOW, high, 50)
+    p_Cl = p_W @ M.T + p_ClWo
+    dut = fit_A_ClW(p_WQ=p_W, p_ClQ=p_Cl, R_ClW=R_ClW, prior_spread=0.01)
+    np.testing.assert_allclose(dut @ [0, 0, 1], R_ClW @ [0, 0, 1], atol=1e-12)
+    for way in ([1, 0, 0], [0, 1, 0]):
+        np.testing.assert_allclose(dut @ way, M @ way, atol=0.02)
+
+
 def test_refuses_collinear_data(truth):
     R_ClW, p_ClWo = truth
     rng = np.random.default_rng(3)
@@ -77,7 +125,7 @@ def test_refuses_collinear_data(truth):
     estimator = SlidingWindowRotationEstimator(initial_R_ClW=R_guess)
     for a, b in zip(p_W, p_Cl, strict=True):
         estimator.add(p_W=a, p_Cl=b)
-    R, rms = estimator.estimate()
+    R, rms = estimator.estimate()[:2]
     assert not estimator.fresh
     np.testing.assert_allclose(R, R_guess)
     assert rms == np.inf
@@ -95,13 +143,13 @@ def test_sliding_window_follows_a_moved_camera(truth):
     assert estimator.estimate().residual_rms == np.inf  # nothing yet
     for a, b in zip(*make_pairs(rng, R_ClW, p_ClWo, window, 1e-3), strict=True):
         estimator.add(p_W=a, p_Cl=b)
-    R, rms = estimator.estimate()
+    R, rms = estimator.estimate()[:2]
     assert estimator.fresh and rotation_angle_deg(R, R_ClW) < 1.0
     history = []
     pairs = make_pairs(rng, R_moved, p_moved, window, 1e-3)
     for a, b in zip(*pairs, strict=True):
         estimator.add(p_W=a, p_Cl=b)
-        R, rms = estimator.estimate()
+        R, rms = estimator.estimate()[:2]
         history.append(rotation_angle_deg(R, R_moved))
     assert estimator.num_pairs == window
     # Starts at the old pose, ends at the new one.

@@ -277,3 +277,58 @@ def test_triangulated_once_per_change_of_the_pixels(
     np.testing.assert_allclose(
         p_ClT, world_to_camera(p_WT, *camera_pose), atol=1e-9
     )
+
+
+def test_image_jacobian_takes_the_nominal_rigs_stretch(
+    true_rig, cameras, camera_pose
+):
+    """With a nominal rig off by 10 % (focal lengths, baseline) and 2 %
+    (principal points), the reconstruction is a stretched copy of the
+    scene. After the arm has moved through a 0.2 m window, ``J_img`` (the
+    window's local map, ``fit_A_ClW``) is the visual position's true
+    derivative with respect to the tool's world position (central
+    differences through the true cameras and the nominal triangulation)
+    far better than eq. (12) with the rotation estimate alone."""
+    rng = np.random.default_rng(11)
+    nominal = perturb_rig(
+        rig=true_rig, error=0.10, rng=rng, principal_point_error=0.02
+    )
+    centre = np.array([0.6, 0.0, 0.15])
+    dut = make_dut(nominal, cameras, min_pairs=20, min_spread=0.01)
+    context = dut.CreateDefaultContext()
+    points = sample_box(rng, centre - 0.1, centre + 0.1, 50)
+    for p_WT in [*points, centre]:
+        fix_measurement(
+            dut,
+            context,
+            true_rig=true_rig,
+            camera_pose=camera_pose,
+            p_WT=p_WT,
+        )
+        sample(dut, context)
+
+    def X_s(p_W):
+        uv_l, uv_r = project_points(
+            rig=true_rig, p_ClQ=world_to_camera(p_W, *camera_pose)
+        )
+        p_Cl = triangulate_points(rig=nominal, uv_l=uv_l, uv_r=uv_r)
+        p_V = to_visual_frame(cameras=cameras, p_ClQ=p_Cl)
+        return visual_position(cameras=cameras, p_VQ=p_V)
+
+    h = 1e-5
+    J_fd = np.column_stack(
+        [
+            (X_s(centre + h * e) - X_s(centre - h * e)) / (2 * h)
+            for e in np.eye(3)
+        ]
+    )
+    J = dut.GetOutputPort("J_img").Eval(context).reshape(3, 3)
+    p_V = to_visual_frame(
+        cameras=cameras, p_ClQ=dut.GetOutputPort("p_ClT").Eval(context)
+    )
+    R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
+    J_rotation = calc_J_img(cameras=cameras, p_VQ=p_V, R_ClW=R)
+    error = np.linalg.norm(J - J_fd) / np.linalg.norm(J_fd)
+    rotation_error = np.linalg.norm(J_rotation - J_fd) / np.linalg.norm(J_fd)
+    assert error < 0.03, error
+    assert rotation_error > 3.0 * error, (rotation_error, error)

@@ -70,8 +70,14 @@ class StereoVisualSpace(LeafSystem):
     - ``X_s`` (3, px): its position in the 3-D visual space, eq. (2)-(8).
     - ``R_ClW`` (9, row-major): the current estimate of the orientation of
       the world (robot base) frame in the left camera frame, eq. (15).
-    - ``J_img`` (9, row-major, px/m): eq. (12) at the current point with the
-      current R_ClW, Xdot_s = J_img v_WT.
+    - ``J_img`` (9, row-major, px/m): eq. (12) at the current point,
+      Xdot_s = J_img v_WT, with the window's local map ``A_ClW``
+      (``rotation_estimator.fit_A_ClW``: the linear map of the arm's ways
+      into the nominal reconstruction, drawn to R_ClW where the window
+      does not span) in place of R_ClW. The nominal rig's reconstruction
+      is a stretched copy of the scene (up to twice along the depth near
+      one arm of shipped seed 6545), which a rotation cannot carry; the
+      monocular fix's dead reckoning takes the same map.
     - ``valid`` (1): 1.0 when the point is known (below) and is finite,
       in front of both real cameras and in front of both virtual
       cameras; else 0.0. When it is 0.0, ``X_s``, ``p_ClT`` and ``J_img``
@@ -107,11 +113,11 @@ class StereoVisualSpace(LeafSystem):
     update every ``period`` seconds (the camera rate, e.g. 1/25 s): at each
     sample a valid pair (p_WT, p_ClT) enters a sliding window of
     ``window_length`` pairs (a ring buffer in the discrete state, so the
-    context holds all of it) and R_ClW is refitted unless the window is
-    degenerate (``rotation_estimator.estimate_R_ClW``), in which case the
-    previous estimate is kept. The same update is also declared as a forced
-    discrete update, so ``CalcForcedDiscreteVariableUpdate`` runs one
-    sample.
+    context holds all of it) and R_ClW and A_ClW are refitted unless the
+    window is degenerate (``rotation_estimator.estimate_R_ClW``), in which
+    case the previous estimate is kept. The same update is also declared
+    as a forced discrete update, so ``CalcForcedDiscreteVariableUpdate``
+    runs one sample.
 
     Args:
         rig: the nominal StereoRig (never the true one).
@@ -120,11 +126,13 @@ class StereoVisualSpace(LeafSystem):
         offset: time of the first sample [s].
         window_length, min_spread, min_pairs, min_separation: as in
             ``SlidingWindowRotationEstimator``.
-        max_residual: a fit whose residual RMS [m] exceeds this means the
-            window holds pairs from two head poses (the head has moved): the
-            fit is discarded, the previous estimate kept, and the window
-            emptied but for its newest ``keep_on_reset`` pairs, so that the
-            new pose is estimated from consistent pairs only.
+        max_residual: a fit whose residual RMS [m] (the rotation's: a
+            linear map absorbs much of a move of the head, which is rigid)
+            exceeds this means the window holds pairs from two head poses
+            (the head has moved): the fit is discarded, the previous
+            estimate kept, and the window emptied but for its newest
+            ``keep_on_reset`` pairs, so that the new pose is estimated
+            from consistent pairs only.
         initial_R_ClW: estimate used before the first fit (identity if
             None).
         estimate_rotation: fit R_ClW at the samples (else it stays
@@ -446,10 +454,7 @@ class StereoVisualSpace(LeafSystem):
             min_spread=self._min_spread,
             min_pairs=self._min_pairs,
         )
-        if (
-            estimate is not None
-            and estimate.map_residual_rms > self._max_residual
-        ):
+        if estimate is not None and estimate.residual_rms > self._max_residual:
             # Pairs from two head poses: start the window again.
             keep = min(count, self._keep_on_reset)
             newest = [

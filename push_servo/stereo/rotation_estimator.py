@@ -42,8 +42,9 @@ class RotationEstimate(NamedTuple):
     ``inf`` if no fit has been made yet."""
 
     A_ClW: np.ndarray | None = None
-    """3x3 local map of the same window (``fit_A_ClW``): how a way of the
-    tool point in W shows in the nominal reconstruction; None: no fit."""
+    """3x3 map of the same window that the image Jacobian takes
+    (``servo_map``: R_ClW, stretched along the depth where the nominal
+    reconstruction is); None: no fit."""
 
     map_residual_rms: float = float("inf")
     """RMS [m] of the centred residual of ``A_ClW``."""
@@ -91,32 +92,60 @@ def fit_R_ClW(*, p_WQ, p_ClQ):
     return V @ np.diag([1.0, 1.0, d]) @ U.T
 
 
-def fit_A_ClW(*, p_WQ, p_ClQ, R_ClW, prior_spread):
-    """The linear map ``A`` with ``B_i - C_B ~= A (A_i - C_A)``, drawn to
-    ``R_ClW`` where the window does not span: the minimiser of
-    ``sum |b_i - A a_i|^2 + n prior_spread^2 |A - R_ClW|_F^2`` (a, b
-    centred, n pairs), ``A = (B^T A + mu R)(A^T A + mu I)^-1``.
+def stretch_along(*, k: float, r) -> np.ndarray:
+    """``I + (k - 1) r r^T``: a stretch by ``k`` along the unit ``r``."""
+    r = np.asarray(r, dtype=float)
+    return np.eye(3) + (float(k) - 1.0) * np.outer(r, r)
 
-    Why not the rotation alone: the nominal rig's focal lengths and
-    principal points are off independently in the two cameras, so its
-    reconstruction is a projective copy of the scene, stretched mostly
-    along the depth. Near one arm of shipped seed 6545 (a 513 px lens,
-    the nominal rig 572 / 626 px) the marker triangulated 1.77 m deep
-    where it stood at 1.27 m, and a true way in depth showed about twice
-    as long: a rotation (P2 eq. 15) cannot say so, the image Jacobian
-    (eq. 12) took the loop's gain in depth twice too high, and the arm
-    overshot its DOWN onto the table. Over the few decimetres of a
-    window the copy is close to linear, which this map is (the classic
-    estimated Jacobian of uncalibrated visual servoing). In a direction
-    the points span by much more than ``prior_spread`` (m, RMS) the data
-    decide; in one they do not span (a push at one height) the map is
-    the rotation's.
+
+def fit_depth_stretch(*, p_WQ, p_ClQ, min_spread, iterations=3):
+    """``(R, k, r)``: the rotation and the stretch ``k`` along the viewing
+    ray ``r`` (the left camera's, through the window's centroid) that
+    best take the ways ``A_i - C_A`` onto ``B_i - C_B``, ``b ~= S(k, r) R
+    a`` (``stretch_along``), alternating a Kabsch fit on the unstretched
+    ways and the least-squares ``k``; ``k`` is 1 when the ways span less
+    than ``min_spread`` (m, RMS) along the ray.
+
+    Why: the nominal rig's focal lengths and principal points are off
+    independently in the two cameras, so its reconstruction is a
+    projective copy of the scene, stretched mostly along the viewing rays
+    (the depth comes from the disparity, which the errors change most).
+    Near one arm of shipped seed 6545 (a 513 px lens, the nominal rig 572
+    / 626 px) the marker triangulated 1.77 m deep where it stood at 1.27
+    m, and a way in depth showed about twice as long.
     """
     A, B = _as_point_sets(p_WQ, p_ClQ)
     a, b = A - A.mean(axis=0), B - B.mean(axis=0)
-    mu = A.shape[0] * float(prior_spread) ** 2
-    R = np.asarray(R_ClW, dtype=float)
-    return (b.T @ a + mu * R) @ np.linalg.inv(a.T @ a + mu * np.eye(3))
+    r = B.mean(axis=0) / np.linalg.norm(B.mean(axis=0))
+    R, k = fit_R_ClW(p_WQ=a, p_ClQ=b), 1.0
+    for _ in range(iterations):
+        x, y = a @ R.T @ r, b @ r
+        if np.sqrt(np.mean(x**2)) < min_spread:
+            return fit_R_ClW(p_WQ=a, p_ClQ=b), 1.0, r
+        k = float(x @ y / (x @ x))
+        if not k > 0.0:
+            return fit_R_ClW(p_WQ=a, p_ClQ=b), 1.0, r
+        R = fit_R_ClW(p_WQ=a, p_ClQ=b @ stretch_along(k=1.0 / k, r=r))
+    return R, k, r
+
+
+def servo_map(*, p_WQ, p_ClQ, R_ClW, min_spread) -> np.ndarray:
+    """The map ``A_ClW`` that eq. (12) takes in place of ``R_ClW``: the
+    window's depth stretch (``fit_depth_stretch``) where it is above 1,
+    else ``R_ClW`` itself.
+
+    Only a stretch is taken, and only along the ray: with the rotation
+    alone the image Jacobian is then too small along the depth, which
+    puts the loop's gain there ``k`` times too high (6545's arm overshot
+    its way down onto the table), while a compressed depth only slows
+    the loop. A general linear map (nine numbers from two seconds of
+    motion) was tried and shears: on wide seed 1012 it sent a pushing
+    arm up and the other down onto the table.
+    """
+    R, k, r = fit_depth_stretch(p_WQ=p_WQ, p_ClQ=p_ClQ, min_spread=min_spread)
+    if not k > 1.0:
+        return np.asarray(R_ClW, dtype=float)
+    return stretch_along(k=k, r=r) @ R
 
 
 def map_residual_rms(*, p_WQ, p_ClQ, A_ClW):
@@ -147,9 +176,8 @@ def point_spread(*, p):
 
 
 def estimate_R_ClW(*, p_WQ, p_ClQ, min_spread, min_pairs=3):
-    """Fits R_ClW (and the local map ``A_ClW``, ``fit_A_ClW`` with
-    ``prior_spread = min_spread``), or returns None if the data are
-    degenerate.
+    """Fits R_ClW (and the servo's map ``A_ClW``, ``servo_map``), or
+    returns None if the data are degenerate.
 
     Degenerate: fewer than max(3, min_pairs) pairs, or either point set has
     a second-principal-axis spread (``point_spread``) below min_spread [m].
@@ -164,7 +192,7 @@ def estimate_R_ClW(*, p_WQ, p_ClQ, min_spread, min_pairs=3):
         return None
     R_ClW = fit_R_ClW(p_WQ=A, p_ClQ=B)
     rms = fit_residual_rms(p_WQ=A, p_ClQ=B, R_ClW=R_ClW)
-    A_ClW = fit_A_ClW(p_WQ=A, p_ClQ=B, R_ClW=R_ClW, prior_spread=min_spread)
+    A_ClW = servo_map(p_WQ=A, p_ClQ=B, R_ClW=R_ClW, min_spread=min_spread)
     return RotationEstimate(
         R_ClW=R_ClW,
         residual_rms=rms,

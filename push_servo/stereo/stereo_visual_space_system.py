@@ -71,13 +71,13 @@ class StereoVisualSpace(LeafSystem):
     - ``R_ClW`` (9, row-major): the current estimate of the orientation of
       the world (robot base) frame in the left camera frame, eq. (15).
     - ``J_img`` (9, row-major, px/m): eq. (12) at the current point,
-      Xdot_s = J_img v_WT, with the window's local map ``A_ClW``
-      (``rotation_estimator.fit_A_ClW``: the linear map of the arm's ways
-      into the nominal reconstruction, drawn to R_ClW where the window
-      does not span) in place of R_ClW. The nominal rig's reconstruction
-      is a stretched copy of the scene (up to twice along the depth near
-      one arm of shipped seed 6545), which a rotation cannot carry; the
-      monocular fix's dead reckoning takes the same map.
+      Xdot_s = J_img v_WT, with the window's map ``A_ClW``
+      (``rotation_estimator.servo_map``: R_ClW stretched along the
+      viewing ray where the window shows the depth stretched) in place
+      of R_ClW. The nominal rig's reconstruction is a stretched copy of
+      the scene (up to twice along the depth near one arm of shipped seed
+      6545), which a rotation cannot carry; the monocular fix's dead
+      reckoning takes the same map.
     - ``valid`` (1): 1.0 when the point is known (below) and is finite,
       in front of both real cameras and in front of both virtual
       cameras; else 0.0. When it is 0.0, ``X_s``, ``p_ClT`` and ``J_img``
@@ -126,9 +126,11 @@ class StereoVisualSpace(LeafSystem):
         offset: time of the first sample [s].
         window_length, min_spread, min_pairs, min_separation: as in
             ``SlidingWindowRotationEstimator``.
-        max_residual: a fit whose residual RMS [m] (the rotation's: a
-            linear map absorbs much of a move of the head, which is rigid)
-            exceeds this means the window holds pairs from two head poses
+        max_residual: a fit whose residual RMS [m] (of ``A_ClW``: the
+            rotation with the depth's stretch, which a consistent window
+            from a far head needs, and which does not absorb a move of
+            the head) exceeds this means the window holds pairs from two
+            head poses
             (the head has moved): the fit is discarded, the previous
             estimate kept, and the window emptied but for its newest
             ``keep_on_reset`` pairs, so that the new pose is estimated
@@ -197,7 +199,7 @@ class StereoVisualSpace(LeafSystem):
         self._R_index = self.DeclareDiscreteState(
             BasicVector(np.asarray(R0, dtype=float).reshape(9))
         )
-        # The local map A_ClW of the window (rotation_estimator.fit_A_ClW),
+        # The map A_ClW of the window (rotation_estimator.servo_map),
         # which the image Jacobian and the monocular fix take.
         self._A_index = self.DeclareDiscreteState(
             BasicVector(np.asarray(R0, dtype=float).reshape(9))
@@ -454,7 +456,10 @@ class StereoVisualSpace(LeafSystem):
             min_spread=self._min_spread,
             min_pairs=self._min_pairs,
         )
-        if estimate is not None and estimate.residual_rms > self._max_residual:
+        if (
+            estimate is not None
+            and estimate.map_residual_rms > self._max_residual
+        ):
             # Pairs from two head poses: start the window again.
             keep = min(count, self._keep_on_reset)
             newest = [

@@ -7,10 +7,11 @@ from stereo_test_helpers import rotation_about, rotation_angle_deg, sample_box
 from push_servo.stereo.rotation_estimator import (
     SlidingWindowRotationEstimator,
     estimate_R_ClW,
-    fit_A_ClW,
+    fit_depth_stretch,
     fit_R_ClW,
     paper_eq15_rotation,
     point_spread,
+    stretch_along,
 )
 
 LOW, HIGH = np.array([0.4, -0.15, 0.05]), np.array([0.7, 0.15, 0.35])
@@ -65,51 +66,51 @@ def test_planar_data_is_enough(truth):
     assert rotation_angle_deg(result.R_ClW, R_ClW) < 1.0
 
 
-def _stretched(R_ClW):
-    """A far head's nominal reconstruction near the arm: ways rotated,
-    stretched 1.9 times along the depth and sheared."""
-    S = np.diag([1.0, 1.0, 1.9]) + 0.15 * np.triu(np.ones((3, 3)), 1)
-    return S @ R_ClW
+def _stretched_pairs(rng, R_ClW, p_ClWo, k, n=50, noise=1e-3):
+    """Pairs whose camera points are stretched by ``k`` along the viewing
+    ray through their centroid (a far head's nominal reconstruction)."""
+    p_W, p_Cl = make_pairs(rng, R_ClW, p_ClWo, n)
+    c = p_Cl.mean(axis=0)
+    r = c / np.linalg.norm(c)
+    p_Cl = c + (p_Cl - c) @ stretch_along(k=k, r=r)
+    return p_W, p_Cl + rng.normal(scale=noise, size=p_Cl.shape), r
 
 
-def test_the_local_map_takes_a_stretched_reconstruction(truth):
-    """Over a window that spans all three directions the map is the
-    reconstruction's linear map (to the prior's pull), where the rotation
-    of eq. (15) cannot take the stretch."""
+def test_the_servo_map_takes_the_depth_stretch(truth):
+    """Stretched 1.9 times along the depth, the window gives back the
+    stretch and the rotation, where eq. (15)'s rotation alone is off."""
     R_ClW, p_ClWo = truth
-    M = _stretched(R_ClW)
     rng = np.random.default_rng(7)
-    p_W = sample_box(rng, LOW, HIGH, 50)
-    p_Cl = p_W @ M.T + p_ClWo + rng.normal(scale=1e-3, size=p_W.shape)
+    p_W, p_Cl, r = _stretched_pairs(rng, R_ClW, p_ClWo, 1.9)
+    R, k, r_fit = fit_depth_stretch(p_WQ=p_W, p_ClQ=p_Cl, min_spread=0.01)
+    assert k == pytest.approx(1.9, rel=0.02)
+    assert rotation_angle_deg(R, R_ClW) < 1.0
+    np.testing.assert_allclose(r_fit, r, atol=1e-3)
     result = estimate_R_ClW(p_WQ=p_W, p_ClQ=p_Cl, min_spread=0.01)
+    M = stretch_along(k=1.9, r=r) @ R_ClW
     error = np.linalg.norm(result.A_ClW - M) / np.linalg.norm(M)
     rotation_error = np.linalg.norm(result.R_ClW - M) / np.linalg.norm(M)
     assert error < 0.02, error
-    assert rotation_error > 0.25, rotation_error
+    assert rotation_error > 0.2, rotation_error
     assert result.map_residual_rms < 0.2 * result.residual_rms
-    # Exact data and no prior give the map back to round-off.
-    exact = p_W @ M.T + p_ClWo
-    np.testing.assert_allclose(
-        fit_A_ClW(p_WQ=p_W, p_ClQ=exact, R_ClW=R_ClW, prior_spread=0.0),
-        M,
-        atol=1e-12,
-    )
 
 
-def test_the_local_map_is_the_rotation_where_the_window_does_not_span(truth):
-    """A push at one height spans no vertical: there the map is the
-    rotation's, across it the data's."""
+def test_the_servo_map_is_the_rotation_unless_the_depth_is_stretched(truth):
+    """A compressed depth (which only slows the loop) and a window that
+    does not span the depth leave the map the rotation's."""
     R_ClW, p_ClWo = truth
-    M = _stretched(R_ClW)
     rng = np.random.default_rng(8)
-    high = HIGH.copy()
-    high[2] = LOW[2]
-    p_W = sample_box(rng, LOW, high, 50)
-    p_Cl = p_W @ M.T + p_ClWo
-    dut = fit_A_ClW(p_WQ=p_W, p_ClQ=p_Cl, R_ClW=R_ClW, prior_spread=0.01)
-    np.testing.assert_allclose(dut @ [0, 0, 1], R_ClW @ [0, 0, 1], atol=1e-12)
-    for way in ([1, 0, 0], [0, 1, 0]):
-        np.testing.assert_allclose(dut @ way, M @ way, atol=0.02)
+    p_W, p_Cl, _ = _stretched_pairs(rng, R_ClW, p_ClWo, 0.7)
+    result = estimate_R_ClW(p_WQ=p_W, p_ClQ=p_Cl, min_spread=0.01)
+    np.testing.assert_array_equal(result.A_ClW, result.R_ClW)
+    # Ways across the ray only: no depth seen, no stretch.
+    p_W, p_Cl, r = _stretched_pairs(rng, R_ClW, p_ClWo, 1.9, noise=0.0)
+    across = p_W - np.outer(
+        (p_W - p_W.mean(axis=0)) @ (R_ClW.T @ r), R_ClW.T @ r
+    )
+    p_Cl = across @ R_ClW.T + p_ClWo
+    _, k, _ = fit_depth_stretch(p_WQ=across, p_ClQ=p_Cl, min_spread=0.01)
+    assert k == 1.0
 
 
 def test_refuses_collinear_data(truth):

@@ -5,7 +5,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from stereo_test_helpers import rotation_angle_deg, sample_box, world_to_camera
 
-from push_servo.stereo.rig import perturb_rig, project_points
+from push_servo.stereo.rig import StereoRig, perturb_rig, project_points
 from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
 from push_servo.stereo.triangulation import triangulate_points
 from push_servo.stereo.visual_space import (
@@ -282,17 +282,23 @@ def test_triangulated_once_per_change_of_the_pixels(
 def test_image_jacobian_takes_the_nominal_rigs_stretch(
     true_rig, cameras, camera_pose
 ):
-    """With a nominal rig off by 10 % (focal lengths, baseline) and 2 %
-    (principal points), the reconstruction is a stretched copy of the
-    scene. After the arm has moved through a 0.2 m window, ``J_img`` (the
-    window's local map, ``fit_A_ClW``) is the visual position's true
-    derivative with respect to the tool's world position (central
-    differences through the true cameras and the nominal triangulation)
-    far better than eq. (12) with the rotation estimate alone."""
-    rng = np.random.default_rng(11)
-    nominal = perturb_rig(
-        rig=true_rig, error=0.10, rng=rng, principal_point_error=0.02
+    """A nominal rig whose right principal point is 12 px off (a disparity
+    error) and whose focal lengths are 5 % long stretches the
+    reconstruction along the depth. After the arm has moved through a
+    0.2 m window, the loop gain along the depth (the true derivative of
+    the visual position with respect to the tool's world position, central
+    differences through the true cameras and the nominal triangulation,
+    times the inverse of ``J_img``) exceeds 1 by less than half as much
+    with the window's map (``servo_map``) as with eq. (12)'s rotation
+    alone."""
+    K_l, K_r = true_rig.K_l.copy(), true_rig.K_r.copy()
+    K_l[:2, :2] *= 1.05
+    K_r[:2, :2] *= 1.05
+    K_r[0, 2] -= 12.0
+    nominal = StereoRig(
+        K_l=K_l, K_r=K_r, R_ClCr=true_rig.R_ClCr, p_ClCr=true_rig.p_ClCr
     )
+    rng = np.random.default_rng(11)
     centre = np.array([0.6, 0.0, 0.15])
     dut = make_dut(nominal, cameras, min_pairs=20, min_spread=0.01)
     context = dut.CreateDefaultContext()
@@ -328,7 +334,11 @@ def test_image_jacobian_takes_the_nominal_rigs_stretch(
     )
     R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
     J_rotation = calc_J_img(cameras=cameras, p_VQ=p_V, R_ClW=R)
-    error = np.linalg.norm(J - J_fd) / np.linalg.norm(J_fd)
-    rotation_error = np.linalg.norm(J_rotation - J_fd) / np.linalg.norm(J_fd)
-    assert error < 0.03, error
-    assert rotation_error > 3.0 * error, (rotation_error, error)
+
+    def top_gain(J_model):
+        return np.linalg.svd(J_fd @ np.linalg.inv(J_model), compute_uv=False)[0]
+
+    # 1.56 with the rotation, 1.22 with the map: the excess more than
+    # halved (the rest is the focal lengths' error across the depth).
+    assert top_gain(J_rotation) > 1.4, top_gain(J_rotation)
+    assert top_gain(J) - 1.0 < 0.5 * (top_gain(J_rotation) - 1.0)

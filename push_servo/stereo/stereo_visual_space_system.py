@@ -503,7 +503,7 @@ class StereoVisualSpace(LeafSystem):
 
     def set_initial_rotation(self, context, R_ClW):
         """Sets the rotation estimate in ``context`` (e.g. a rough guess),
-        and the servo's map to it."""
+        and the local map to it."""
         for index in (self._R_index, self._A_index):
             context.get_mutable_discrete_state(index).SetFromVector(
                 np.asarray(R_ClW, dtype=float).reshape(9)

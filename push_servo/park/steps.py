@@ -4,8 +4,7 @@
 keeps the phase clock (which runs only while the features the phase needs
 are seen, ``features_seen``: when one is lost the arms hold still and the
 phase waits, P2 sec. V), follows a
-zoom of the cameras, keeps the fingertips off the table
-(``park.table_guard``), gives up in WAIT when the features are never seen
+zoom of the cameras, gives up in WAIT when the features are never seen
 and in any phase when they stay lost for ``features_lost_timeout``,
 answers a move of the camera (``park.camera_move``), backs the arms out
 of the view of a box they hide (``park.view``), lets the approach
@@ -40,7 +39,6 @@ from push_servo.park.phases import (
 )
 from push_servo.park.push_phase import push_step
 from push_servo.park.still_box import refit_plane, track_still_box
-from push_servo.park.table_guard import keep_off_table
 from push_servo.park.top_plane import plane_after_zoom, zoom_depth_scale
 from push_servo.park.turn_phase import turn_step
 from push_servo.park.view import regain_view
@@ -168,7 +166,6 @@ def advance(
         refit_plane(seen, state, rig=setup.models.rig)
         keep_in_view(seen, state, setup)
         state, phase = STEPS[phase](frame, state, setup)
-        keep_off_table(seen, state, setup, phase=phase)
         if phase != state.phase and phase not in TRANSITIONS[state.phase]:
             raise RuntimeError(
                 f"the {state.phase.name} step handed over to {phase.name}, "

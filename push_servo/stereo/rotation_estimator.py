@@ -98,7 +98,7 @@ def stretch_along(*, k: float, r) -> np.ndarray:
     return np.eye(3) + (float(k) - 1.0) * np.outer(r, r)
 
 
-def fit_depth_stretch(*, p_WQ, p_ClQ, min_spread, iterations=3):
+def fit_depth_stretch(*, p_WQ, p_ClQ, min_spread, R_ClW=None, iterations=3):
     """``(R, k, r)``: the rotation and the stretch ``k`` along the viewing
     ray ``r`` (the left camera's, through the window's centroid) that
     best take the ways ``A_i - C_A`` onto ``B_i - C_B``, ``b ~= S(k, r) R
@@ -113,26 +113,30 @@ def fit_depth_stretch(*, p_WQ, p_ClQ, min_spread, iterations=3):
     Near one arm of shipped seed 6545 (a 513 px lens, the nominal rig 572
     / 626 px) the marker triangulated 1.77 m deep where it stood at 1.27
     m, and a way in depth showed about twice as long.
+
+    ``R_ClW``: the window's own Kabsch fit (``fit_R_ClW``), if the caller
+    has it; the alternation starts from it.
     """
     A, B = _as_point_sets(p_WQ, p_ClQ)
     a, b = A - A.mean(axis=0), B - B.mean(axis=0)
     r = B.mean(axis=0) / np.linalg.norm(B.mean(axis=0))
-    R, k = fit_R_ClW(p_WQ=a, p_ClQ=b), 1.0
+    R0 = fit_R_ClW(p_WQ=a, p_ClQ=b) if R_ClW is None else np.asarray(R_ClW)
+    R, k = R0, 1.0
     for _ in range(iterations):
         x, y = a @ R.T @ r, b @ r
         if np.sqrt(np.mean(x**2)) < min_spread:
-            return fit_R_ClW(p_WQ=a, p_ClQ=b), 1.0, r
+            return R0, 1.0, r
         k = float(x @ y / (x @ x))
         if not k > 0.0:
-            return fit_R_ClW(p_WQ=a, p_ClQ=b), 1.0, r
+            return R0, 1.0, r
         R = fit_R_ClW(p_WQ=a, p_ClQ=b @ stretch_along(k=1.0 / k, r=r))
     return R, k, r
 
 
 def servo_map(*, p_WQ, p_ClQ, R_ClW, min_spread) -> np.ndarray:
-    """The map ``A_ClW`` that eq. (12) takes in place of ``R_ClW``: the
-    window's depth stretch (``fit_depth_stretch``) where it is above 1,
-    else ``R_ClW`` itself.
+    """The map ``A_ClW`` that eq. (12) takes in place of ``R_ClW`` (the
+    window's Kabsch fit): the window's depth stretch
+    (``fit_depth_stretch``) where it is above 1, else ``R_ClW`` itself.
 
     Only a stretch is taken, and only along the ray: with the rotation
     alone the image Jacobian is then too small along the depth, which
@@ -142,21 +146,17 @@ def servo_map(*, p_WQ, p_ClQ, R_ClW, min_spread) -> np.ndarray:
     motion) was tried and shears: on wide seed 1012 it sent a pushing
     arm up and the other down onto the table.
     """
-    R, k, r = fit_depth_stretch(p_WQ=p_WQ, p_ClQ=p_ClQ, min_spread=min_spread)
+    R, k, r = fit_depth_stretch(
+        p_WQ=p_WQ, p_ClQ=p_ClQ, min_spread=min_spread, R_ClW=R_ClW
+    )
     if not k > 1.0:
         return np.asarray(R_ClW, dtype=float)
     return stretch_along(k=k, r=r) @ R
 
 
-def map_residual_rms(*, p_WQ, p_ClQ, A_ClW):
-    """RMS [m] of the centred residual (B_i - C_B) - A_ClW (A_i - C_A)."""
-    A, B = _as_point_sets(p_WQ, p_ClQ)
-    r = (B - B.mean(axis=0)) - (A - A.mean(axis=0)) @ np.asarray(A_ClW).T
-    return float(np.sqrt(np.mean(np.sum(r**2, axis=1))))
-
-
 def fit_residual_rms(*, p_WQ, p_ClQ, R_ClW):
-    """RMS [m] of the centred residual (B_i - C_B) - R_ClW (A_i - C_A)."""
+    """RMS [m] of the centred residual (B_i - C_B) - R_ClW (A_i - C_A)
+    (``R_ClW`` any 3x3 map: the rotation, or ``servo_map``'s)."""
     A, B = _as_point_sets(p_WQ, p_ClQ)
     r = (B - B.mean(axis=0)) - (A - A.mean(axis=0)) @ np.asarray(R_ClW).T
     return float(np.sqrt(np.mean(np.sum(r**2, axis=1))))
@@ -197,7 +197,7 @@ def estimate_R_ClW(*, p_WQ, p_ClQ, min_spread, min_pairs=3):
         R_ClW=R_ClW,
         residual_rms=rms,
         A_ClW=A_ClW,
-        map_residual_rms=map_residual_rms(p_WQ=A, p_ClQ=B, A_ClW=A_ClW),
+        map_residual_rms=fit_residual_rms(p_WQ=A, p_ClQ=B, R_ClW=A_ClW),
     )
 
 

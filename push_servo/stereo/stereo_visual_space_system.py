@@ -71,13 +71,10 @@ class StereoVisualSpace(LeafSystem):
     - ``R_ClW`` (9, row-major): the current estimate of the orientation of
       the world (robot base) frame in the left camera frame, eq. (15).
     - ``J_img`` (9, row-major, px/m): eq. (12) at the current point,
-      Xdot_s = J_img v_WT, with the window's map ``A_ClW``
-      (``rotation_estimator.servo_map``: R_ClW stretched along the
-      viewing ray where the window shows the depth stretched) in place
-      of R_ClW. The nominal rig's reconstruction is a stretched copy of
-      the scene (up to twice along the depth near one arm of shipped seed
-      6545), which a rotation cannot carry; the monocular fix's dead
-      reckoning takes the same map.
+      Xdot_s = J_img v_WT, with the window's map ``A_ClW`` in place of
+      R_ClW (``rotation_estimator.servo_map``: R_ClW stretched along the
+      depth where the nominal reconstruction is); the monocular fix's
+      dead reckoning takes the same map.
     - ``valid`` (1): 1.0 when the point is known (below) and is finite,
       in front of both real cameras and in front of both virtual
       cameras; else 0.0. When it is 0.0, ``X_s``, ``p_ClT`` and ``J_img``
@@ -126,15 +123,12 @@ class StereoVisualSpace(LeafSystem):
         offset: time of the first sample [s].
         window_length, min_spread, min_pairs, min_separation: as in
             ``SlidingWindowRotationEstimator``.
-        max_residual: a fit whose residual RMS [m] (of ``A_ClW``: the
-            rotation with the depth's stretch, which a consistent window
-            from a far head needs, and which does not absorb a move of
-            the head) exceeds this means the window holds pairs from two
-            head poses
-            (the head has moved): the fit is discarded, the previous
-            estimate kept, and the window emptied but for its newest
-            ``keep_on_reset`` pairs, so that the new pose is estimated
-            from consistent pairs only.
+        max_residual: a fit whose residual RMS [m] (of ``A_ClW``, which a
+            consistent window from a far head needs) exceeds this means
+            the window holds pairs from two head poses (the head has
+            moved): the fit is discarded, the previous estimate kept, and
+            the window emptied but for its newest ``keep_on_reset`` pairs,
+            so that the new pose is estimated from consistent pairs only.
         initial_R_ClW: estimate used before the first fit (identity if
             None).
         estimate_rotation: fit R_ClW at the samples (else it stays
@@ -199,8 +193,7 @@ class StereoVisualSpace(LeafSystem):
         self._R_index = self.DeclareDiscreteState(
             BasicVector(np.asarray(R0, dtype=float).reshape(9))
         )
-        # The map A_ClW of the window (rotation_estimator.servo_map),
-        # which the image Jacobian and the monocular fix take.
+        # The servo's map A_ClW (rotation_estimator.servo_map).
         self._A_index = self.DeclareDiscreteState(
             BasicVector(np.asarray(R0, dtype=float).reshape(9))
         )
@@ -503,7 +496,7 @@ class StereoVisualSpace(LeafSystem):
 
     def set_initial_rotation(self, context, R_ClW):
         """Sets the rotation estimate in ``context`` (e.g. a rough guess),
-        and the local map to it."""
+        and the servo's map to it."""
         for index in (self._R_index, self._A_index):
             context.get_mutable_discrete_state(index).SetFromVector(
                 np.asarray(R_ClW, dtype=float).reshape(9)

@@ -61,6 +61,12 @@ def fix_measurement(
     return uv_l, uv_r
 
 
+def sample_at(dut, context, **kwargs):
+    """One forced camera sample of ``fix_measurement(**kwargs)``."""
+    fix_measurement(dut, context, **kwargs)
+    return sample(dut, context)
+
+
 def set_seen(dut, context, left, right):
     """Fixes whether each image sees the marker."""
     dut.GetInputPort("left_pixel_valid").FixValue(context, [left])
@@ -154,7 +160,7 @@ def test_forced_updates_converge_to_the_true_rotation(
     context = dut.CreateDefaultContext()
     errors, num_pairs = [], []
     for p_WT in sample_box(rng, *workspace_W, 2 * window):
-        fix_measurement(
+        sample_at(
             dut,
             context,
             true_rig=true_rig,
@@ -163,7 +169,6 @@ def test_forced_updates_converge_to_the_true_rotation(
             noise=0.3,
             rng=rng,
         )
-        sample(dut, context)
         R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
         errors.append(rotation_angle_deg(R, R_ClW_true))
         num_pairs.append(dut.get_num_pairs(context))
@@ -204,7 +209,7 @@ def test_nominal_rig_error_gives_a_coarse_estimate(
         dut = make_dut(nominal, cameras)
         context = dut.CreateDefaultContext()
         for p_WT in p_WT_samples:
-            fix_measurement(
+            sample_at(
                 dut,
                 context,
                 true_rig=true_rig,
@@ -213,7 +218,6 @@ def test_nominal_rig_error_gives_a_coarse_estimate(
                 noise=0.3,
                 rng=rng,
             )
-            sample(dut, context)
         estimate = dut.get_rotation_estimate(context)
         results[error] = (
             rotation_angle_deg(estimate.R_ClW, camera_pose[0]),
@@ -304,14 +308,13 @@ def test_image_jacobian_takes_the_nominal_rigs_stretch(
     context = dut.CreateDefaultContext()
     points = sample_box(rng, centre - 0.1, centre + 0.1, 50)
     for p_WT in [*points, centre]:
-        fix_measurement(
+        sample_at(
             dut,
             context,
             true_rig=true_rig,
             camera_pose=camera_pose,
             p_WT=p_WT,
         )
-        sample(dut, context)
 
     def X_s(p_W):
         uv_l, uv_r = project_points(

@@ -1,4 +1,4 @@
-"""Recursive Newton-Euler regressor of an arm (P2 eq. 16-17), in NumPy.
+"""Recursive Newton-Euler regressor of an arm (P2 eq. 16-17) (compiled).
 
 The rigid-body part of P2 eq. (16), M(q) qddot + C(q, qdot) qdot + g(q),
 is linear in each body's ten inertial parameters
@@ -29,25 +29,15 @@ gives the regressor from two such passes at the same q:
     Y_r,rigid = Y_ID(q, (qdot + qdot_r) / 2, qddot_r, with gravity)
               - Y_ID(q, (qdot - qdot_r) / 2, 0, no gravity).
 
-Implementation. With spatial vectors [angular; linear], S_j the unit screw
-of joint j about the world origin and X_k the motion transform from the
-world origin to (Bo_k, B_k), the screw of joint j seen in body k is
-``Z[k, :, j] = X_k S_j`` (zero unless j carries k). Body k's velocity is
-``V_k = sum_j Z[k, :, j] qdot_j`` and its acceleration (Featherstone's
-[wdot; a'], the classic one being a = a' + w x v) is
-
-    X_k (sum_j S_j qddot_j + sum_ij (S_i x S_j) qdot_i qdot_j + [0; -g]),
-
-the sums over the joints j carrying k and the joints i carrying joint j's
-child (S_i x S_j qdot_i qdot_j is the derivative of S_j). The body
-regressor is a fixed linear map ``K`` (24 x 60) of the features [wdot, a',
-w (x) [w; v]], and the torque rows are ``Z[k]^T`` times it. The position-
-dependent part (the X_k, each joint's X_{C <- P}(q) being linear in
-(1, sin q, 1 - cos q), composed by pointer jumping along the parents in
-log2(depth) batched 6x6 products; S; and X_k applied to the columns
-[S_i x S_j | S_j | [0; -g]]) is computed once per q and cached; the two
-polarization passes share it and enter the rest, a few small matrix
-products, through ``sum_p sign_p qdot_p qdot_p^T``.
+Implementation. With spatial vectors [angular; linear] and X_k the motion
+transform from the world origin to (Bo_k, B_k), each joint's X_{C <- P}(q)
+is linear in (1, sin q, 1 - cos q); the three fixed matrices of each body,
+its joint's screw and the chain are formed here once, and one evaluation
+(both polarization passes, the kinematics of q shared) is the compiled
+loop ``newton_euler_kernel.rigid_regressor``: the forward recursion of
+the bodies' velocities and accelerations, the body regressors of both
+passes summed with their signs, and the torque rows projected on the
+joints' screws.
 
 Supported: revolute joints of the arm and weld joints (bodies welded to
 the arm, e.g. a tool on the flange, are zero-dof links, and bodies welded
@@ -61,40 +51,9 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
 
+from push_servo.control.newton_euler_kernel import rigid_regressor
+
 PARAMETERS_PER_BODY = 10
-
-
-def _levi_civita() -> np.ndarray:
-    """E (9 x 3): a x b = (a b^T).ravel() @ E."""
-    E = np.zeros((9, 3))
-    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        E[3 * i + j, k] = 1.0
-        E[3 * j + i, k] = -1.0
-    return E
-
-
-_CROSS = _levi_civita()
-
-
-def _motion_levi_civita() -> np.ndarray:
-    """E6 (36 x 6): motion cross a x b = (a b^T).ravel() @ E6."""
-    E = np.zeros((6, 6, 6))
-    eps = _CROSS.reshape(3, 3, 3)
-    E[:3, :3, :3] = eps  # wa x wb
-    E[:3, 3:, 3:] = eps  # wa x vb
-    E[3:, :3, 3:] = eps  # va x wb
-    return E.reshape(36, 6)
-
-
-# crm(s) = (s @ _CRM).reshape(6, 6), the matrix of s x (.).
-_CRM = _motion_levi_civita().reshape(6, 6, 6).transpose(0, 2, 1).reshape(6, 36)
-_SWAP = np.array([3, 4, 5, 0, 1, 2])
-_HALF_SUM_DIFFERENCE = np.array([[0.5, 0.5], [0.5, -0.5]])
-_PLUS_MINUS = np.array([1.0, -1.0])
-# (1, sin q, 1 - cos q) = _OFFSET + _SCALE * sin(q + _PHASE).
-_OFFSET = np.array([1.0, 0.0, 1.0])
-_SCALE = np.array([0.0, 1.0, -1.0])
-_PHASE = np.array([0.0, 0.0, 0.5 * np.pi])
 
 
 def _skew(w: np.ndarray) -> np.ndarray:
@@ -151,34 +110,6 @@ def body_regressor(
     A[3:, 0] = a
     A[3:, 1:4] = _skew(wd) + W @ W
     return A
-
-
-def _feature_map() -> np.ndarray:
-    """K (24 x 60): body_regressor(...).ravel() = features @ K, features =
-    [wdot (3), a' (3), w_i w_l (9), w_i v_l (9)] with a = a' + w x v."""
-    zero = np.zeros(3)
-    eye = np.eye(3)
-    rows = []
-    for i in range(3):
-        rows.append(body_regressor(omega=zero, omegadot=eye[i], a=zero))
-    for i in range(3):
-        rows.append(body_regressor(omega=zero, omegadot=zero, a=eye[i]))
-    quadratic = []
-    velocity = []
-    for i in range(3):
-        for j in range(3):
-            plus = body_regressor(omega=eye[i] + eye[j], omegadot=zero, a=zero)
-            minus = body_regressor(omega=eye[i] - eye[j], omegadot=zero, a=zero)
-            quadratic.append(0.25 * (plus - minus))  # polarization
-            velocity.append(
-                body_regressor(
-                    omega=zero, omegadot=zero, a=np.cross(eye[i], eye[j])
-                )
-            )
-    # Features w_i V_l, V = [w; v], in the order i * 6 + l.
-    for i in range(3):
-        rows += quadratic[3 * i : 3 * i + 3] + velocity[3 * i : 3 * i + 3]
-    return np.array([r.ravel() for r in rows])
 
 
 def _inboard_joint(plant: MultibodyPlant, body: RigidBody):
@@ -273,16 +204,15 @@ class NewtonEulerRegressor:
                 if joint_of[b] >= 0:
                     D[joint_of[b], k] = 1.0
                 b = parent[b]
-        child = np.empty(n, dtype=int)
-        child[joint_of[joint_of >= 0]] = np.flatnonzero(joint_of >= 0)
         self._n, self._nb = n, nb
-        # X_k = X_{C <- W}, the motion transform from the world origin to
-        # (Bo, B) of body k: X_{C <- P}(q) = X_{C <- M} X_{M <- F}(q)
-        # X_{F <- P}, with X_{M <- F} = diag(R_FM^T, R_FM^T) and R_FM^T =
-        # I - sin q [u]x + (1 - cos q) [u]x^2: three fixed matrices with
-        # coefficients (1, sin q, 1 - cos q) (a weld: X_{C <- P}, 0, 0);
-        # one more slot, the world, holds I.
-        basis = np.zeros((nb + 1, 3, 6, 6))
+        # X_{C <- P}(q) = X_{C <- M} X_{M <- F}(q) X_{F <- P}, with X_{M <-
+        # F} = diag(R_FM^T, R_FM^T) and R_FM^T = I - sin q [u]x + (1 -
+        # cos q) [u]x^2: three fixed matrices with coefficients (1, sin q,
+        # 1 - cos q) (a weld: X_{C <- P}, 0, 0).
+        basis = np.zeros((nb, 3, 6, 6))
+        # Each joint's screw in its child C about Bo_C, [a; o x a] (axis
+        # a, o the origin of M).
+        screw = np.zeros((nb, 6))
         for k in range(nb):
             if joint_of[k] < 0:
                 basis[k, 0] = _motion_transform(local[k])
@@ -294,39 +224,23 @@ class NewtonEulerRegressor:
                     @ np.kron(np.eye(2), R)
                     @ _motion_transform(local[k])
                 )
-        basis[nb, 0] = np.eye(6)
-        self._local_basis = basis.reshape(nb + 1, 3, 36)
-        self._q_index = np.append(np.maximum(joint_of, 0), 0)
-        # Pointer jumping: X[k] = X[k] @ X[a[k]] for a = parent, then
-        # a = a[a], ..., turns each X_{C <- P} into X_{C <- W} in
-        # log2(depth) steps.
-        ancestor = np.append(parent, nb)
-        self._jumps = []
-        while np.any(ancestor != nb):
-            self._jumps.append(ancestor)
-            ancestor = ancestor[ancestor]
-        # Joint j's screw in its child C about Bo_C, [a; o x a] (axis a,
-        # o the origin of M), halves swapped: X_{W <- C} = P X_C^T P
-        # with P swapping the halves.
-        X_CM = np.linalg.inv(X_MC[child])
-        a_C = np.einsum("jab,jb->ja", X_CM[:, :3, :3], axis[child])
-        o_C = X_CM[:, :3, 3]
-        self._child = child
-        self._screw_C_swapped = np.concatenate(
-            (np.cross(o_C, a_C), a_C), axis=1
-        )[:, :, None]
-        # Mask of the columns seen by body k: S_i x S_j needs joint j
-        # carrying k and joint i carrying j's child (i = j gives zero);
-        # S_j needs j carrying k; gravity always.
-        carries = D[:, child].reshape(n * n)
-        self._mask = np.concatenate(
-            (carries * np.tile(D.T, (1, n)), D.T, np.ones((nb, 1))), axis=1
-        )[:, None, :]
-        gravity = np.zeros((6, 1))
-        gravity[3:, 0] = -np.asarray(plant.gravity_field().gravity_vector())
-        self._minus_g = gravity
-        self._K = _feature_map()
-        self._q_key = None
+            X_CM = np.linalg.inv(X_MC[k])
+            a_C = X_CM[:3, :3] @ axis[k]
+            screw[k, :3] = a_C
+            screw[k, 3:] = np.cross(X_CM[:3, 3], a_C)
+        minus_g = np.zeros(6)
+        minus_g[3:] = -np.asarray(plant.gravity_field().gravity_vector())
+        self._chain = (
+            basis,
+            joint_of.astype(np.int64),
+            parent.astype(np.int64),
+            _parents_first(parent).astype(np.int64),
+            screw,
+            D,
+        )
+        self._minus_g = minus_g
+        self._signs = np.array([1.0, -1.0])
+        self._gravity = np.array([1.0, 0.0])
 
     @property
     def num_joints(self) -> int:
@@ -336,60 +250,22 @@ class NewtonEulerRegressor:
     def num_bodies(self) -> int:
         return self._nb
 
-    def _kinematics(self, q: np.ndarray) -> None:
-        """Caches, for q, Z (``Z[k]``, 6 x n per body) and the matrix
-        ``[T | Z | X_k [0; -g]]`` of the body accelerations."""
-        q = np.asarray(q, dtype=float)
-        key = q.tobytes()
-        if key == self._q_key:
-            return
-        n, nb = self._n, self._nb
-        angle = q[self._q_index]
-        coefficients = _OFFSET + _SCALE * np.sin(angle[:, None] + _PHASE)
-        X = np.matmul(coefficients[:, None, :], self._local_basis)
-        X = X.reshape(nb + 1, 6, 6)
-        for ancestor in self._jumps:
-            X = np.matmul(X, X[ancestor])
-        X = X[:nb]
-        # Joint screws about the world origin, S_j = X_{W <- C} S_j^C,
-        # and the products S_i x S_j = crm(S_i) S_j.
-        S_swapped = np.matmul(
-            X[self._child].transpose(0, 2, 1), self._screw_C_swapped
+    def _evaluate(self, *, q, qdot, qddot, gravity, signs, out) -> None:
+        """Writes sum_p signs[p] Y_ID(q, qdot[p], qddot[p], gravity[p])
+        into out (n x 10 nb, any layout)."""
+        target = out if out.flags.c_contiguous else np.empty(out.shape)
+        rigid_regressor(
+            np.ascontiguousarray(q, dtype=float),
+            qdot,
+            qddot,
+            gravity,
+            signs,
+            *self._chain,
+            self._minus_g,
+            target,
         )
-        S = S_swapped[:, _SWAP, 0]
-        C = np.matmul(np.dot(S, _CRM).reshape(n, 6, 6), S.T)
-        # Columns [S_i x S_j | S_j | [0; -g]], about the world origin,
-        # seen by each body (masked: T, Z and the gravity acceleration of
-        # the docstring).
-        columns = np.concatenate(
-            (C.transpose(1, 0, 2).reshape(6, n * n), S.T, self._minus_g),
-            axis=1,
-        )
-        seen = np.matmul(X, columns)
-        seen *= self._mask
-        self._accel = seen.reshape(6 * nb, -1)
-        Z = seen[:, :, n * n : n * n + n]
-        self._Z_w = Z[:, :3]
-        self._Z_columns = Z.transpose(0, 2, 1)
-        self._q_key = key
-
-    def _rigid(self, *, qq, qddot, gravity, out) -> None:
-        """Writes sum_p sign_p Y_ID(q, qdot_p, qddot_p, gravity_p) at the
-        cached q into out (n x 10 nb), given qq = sum_p sign_p qdot_p
-        qdot_p^T, qddot = sum_p sign_p qddot_p and gravity = sum_p
-        sign_p gravity_p (0 or 1)."""
-        nb = self._nb
-        x = np.concatenate((qq.ravel(), qddot, (gravity,)))
-        features = np.empty((nb, 24))
-        # [wdot; a'] = sum_p sign_p (T qdot_p qdot_p + Z qddot_p + gravity).
-        features[:, :6] = np.dot(self._accel, x).reshape(nb, 6)
-        # w V^T = sum_p sign_p (Z_w qdot_p) (Z qdot_p)^T.
-        wV = np.matmul(np.matmul(self._Z_w, qq), self._Z_columns)
-        features[:, 6:] = wV.reshape(nb, 18)
-        W = np.dot(features, self._K).reshape(nb, 6, PARAMETERS_PER_BODY)
-        # Splitting the last axis of out makes a view, never a copy.
-        blocks = out.reshape(self._n, nb, PARAMETERS_PER_BODY)
-        np.matmul(self._Z_columns, W, out=blocks.transpose(1, 0, 2))
+        if target is not out:
+            out[...] = target
 
     def calc_inverse_dynamics(
         self,
@@ -404,13 +280,13 @@ class NewtonEulerRegressor:
         One Newton-Euler pass: the rigid part of P2 eq. (16) with
         qddot = vdot, gravity included unless ``gravity`` is False.
         """
-        self._kinematics(q)
-        v = np.asarray(v, dtype=float)
         out = np.empty((self._n, PARAMETERS_PER_BODY * self._nb))
-        self._rigid(
-            qq=np.outer(v, v),
-            qddot=np.asarray(vdot, dtype=float),
-            gravity=1.0 if gravity else 0.0,
+        self._evaluate(
+            q=q,
+            qdot=np.array([v], dtype=float),
+            qddot=np.array([vdot], dtype=float),
+            gravity=np.array([1.0 if gravity else 0.0]),
+            signs=self._signs[:1],
             out=out,
         )
         return out
@@ -433,16 +309,37 @@ class NewtonEulerRegressor:
             out: an n x 10 nb array (e.g. a column block of a larger
                 one) to write the result into; default a new array.
         """
-        self._kinematics(q)
-        qdot = np.dot(_HALF_SUM_DIFFERENCE, (v, v_r))
-        qq = np.dot(qdot.T * _PLUS_MINUS, qdot)
         shape = (self._n, PARAMETERS_PER_BODY * self._nb)
         if out is None:
             out = np.empty(shape)
         elif out.shape != shape:
             raise ValueError(f"out has shape {out.shape}; expected {shape}")
-        self._rigid(qq=qq, qddot=vdot_r, gravity=1.0, out=out)
+        v = np.asarray(v, dtype=float)
+        v_r = np.asarray(v_r, dtype=float)
+        qddot = np.zeros((2, self._n))
+        qddot[0] = vdot_r
+        self._evaluate(
+            q=q,
+            qdot=np.array([0.5 * (v + v_r), 0.5 * (v - v_r)]),
+            qddot=qddot,
+            gravity=self._gravity,
+            signs=self._signs,
+            out=out,
+        )
         return out
+
+
+def _parents_first(parent: np.ndarray) -> np.ndarray:
+    """The body slots ordered by depth, so each comes after its parent
+    (slot len(parent): the world)."""
+    nb = len(parent)
+    depth = np.zeros(nb, dtype=int)
+    for k in range(nb):
+        b = k
+        while b != nb:
+            b = parent[b]
+            depth[k] += 1
+    return np.argsort(depth, kind="stable")
 
 
 def _static_pose(plant: MultibodyPlant, body: RigidBody) -> np.ndarray:

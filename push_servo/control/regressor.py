@@ -47,8 +47,8 @@ Christoffel C independently from finite differences of M and check both
 facts.
 
 Computation. The rigid columns come from a recursive Newton-Euler
-regressor in NumPy (``newton_euler_regressor``): the chain is read from
-the plant once, and one evaluation is
+regressor compiled with Numba (``newton_euler_regressor``): the chain is
+read from the plant once, and one evaluation is
 
     Y_rigid = Y_ID(q, (qdot + qdot_r) / 2, qddot_r, with gravity)
               - Y_ID(q, (qdot - qdot_r) / 2, 0, no gravity),

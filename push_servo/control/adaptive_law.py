@@ -48,6 +48,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from push_servo.control import adaptive_law_kernel as _kernel
+
 Z_DOWN_W = np.array([0.0, 0.0, -1.0])
 
 
@@ -190,22 +192,9 @@ def damped_pseudo_inverse(
     singularities; the projector is ``I - J^# J``. Computed, without an
     SVD, as ``J^# = J^T (J J^T + lambda^2 I)^-1`` (``damped_inverse``).
     """
-    J_pinv = damped_inverse(J=J, threshold=threshold, max_damping=max_damping)
-    N = _identity(J.shape[1]) - J_pinv @ J
-    return J_pinv, N
-
-
-_IDENTITIES: dict[int, np.ndarray] = {}
-
-
-def _identity(n: int) -> np.ndarray:
-    """np.eye(n), made once per n (read-only)."""
-    eye = _IDENTITIES.get(n)
-    if eye is None:
-        eye = np.eye(n)
-        eye.flags.writeable = False
-        _IDENTITIES[n] = eye
-    return eye
+    return _kernel.damped_pseudo_inverse(
+        _matrix(J), float(threshold), float(max_damping)
+    )
 
 
 def damped_inverse(
@@ -223,53 +212,14 @@ def damped_inverse(
     / (sum of A's principal 2 x 2 minors) <= s_min^2``, and asks LAPACK
     for s_min^2 only when that bound is below threshold^2.
     """
-    A = J @ J.T
-    m = A.shape[0]
-    threshold2 = threshold * threshold
-    if m == 3:
-        (a, b, c), (_, d, e), (_, _, f) = A.tolist()
-        # Cofactors of the symmetric [[a, b, c], [b, d, e], [c, e, f]].
-        df_e2, ce_bf, be_cd = d * f - e * e, c * e - b * f, b * e - c * d
-        det = a * df_e2 + b * ce_bf + c * be_cd
-        minors = df_e2 + (a * f - c * c) + (a * d - b * b)
-        if minors > 0.0 and det >= threshold2 * minors:
-            lam2 = 0.0
-        else:
-            s2_min = max(float(np.linalg.eigvalsh(A)[0]), 0.0)
-            lam2 = _damping(s2_min, threshold2, max_damping)
-        if lam2 > 0.0:
-            a, d, f = a + lam2, d + lam2, f + lam2
-            df_e2, ce_bf, be_cd = d * f - e * e, c * e - b * f, b * e - c * d
-            det = a * df_e2 + b * ce_bf + c * be_cd
-        af_c2, bc_ae, ad_b2 = a * f - c * c, b * c - a * e, a * d - b * b
-        inverse = np.array(
-            [
-                [df_e2 / det, ce_bf / det, be_cd / det],
-                [ce_bf / det, af_c2 / det, bc_ae / det],
-                [be_cd / det, bc_ae / det, ad_b2 / det],
-            ]
-        )
-        return J.T @ inverse
-    if m == 2:
-        (a, b), (_, c) = A.tolist()
-        det = a * c - b * b
-        s2_max = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)
-        s2_min = max(det / s2_max, 0.0) if s2_max > 0.0 else 0.0
-        lam2 = _damping(s2_min, threshold2, max_damping)
-        a, c = a + lam2, c + lam2
-        det = a * c - b * b
-        inverse = np.array([[c / det, -b / det], [-b / det, a / det]])
-        return J.T @ inverse
-    s2_min = max(float(np.linalg.eigvalsh(A)[0]), 0.0)
-    lam2 = _damping(s2_min, threshold2, max_damping)
-    return np.linalg.solve(A + lam2 * _identity(m), J).T
+    return _kernel.damped_inverse(
+        _matrix(J), float(threshold), float(max_damping)
+    )
 
 
-def _damping(s2_min: float, threshold2: float, max_damping: float) -> float:
-    """lambda^2 of ``damped_pseudo_inverse`` from s_min^2."""
-    if s2_min < threshold2:
-        return max_damping**2 * (1.0 - s2_min / threshold2)
-    return 0.0
+def _matrix(x) -> np.ndarray:
+    """x as a C-contiguous float64 array (the kernels' one layout)."""
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def visual_sliding_reference(
@@ -346,27 +296,20 @@ def elbow_limited_reference(
     qdot_r stays continuous. Above the band the inputs are returned as
     they are.
     """
-    e = gains.elbow_joint
-    s = 1.0 if q_nominal[e] >= 0.0 else -1.0
-    bend = s * float(q[e])
-    b_min = math.radians(gains.elbow_min_bend_deg)
-    band = math.radians(gains.elbow_band_deg)
-    if bend >= b_min + band:
-        return qdot_1, N
-    h = min(1.0, (b_min + band - bend) / band)
-    qdot_e = s * max(s * float(qdot_1[e]), gains.K_p * (b_min - bend))
-    J_P = J.copy()
-    J_P[:, e] = 0.0
-    J_P_pinv, N_P = damped_pseudo_inverse(
-        J=J_P,
-        threshold=gains.singular_value_threshold,
-        max_damping=gains.max_damping,
+    return _kernel.elbow_limited_reference(
+        _matrix(J),
+        _matrix(q),
+        _matrix(q_nominal),
+        _matrix(v_task),
+        _matrix(qdot_1),
+        _matrix(N),
+        int(gains.elbow_joint),
+        math.radians(gains.elbow_min_bend_deg),
+        math.radians(gains.elbow_band_deg),
+        float(gains.K_p),
+        float(gains.singular_value_threshold),
+        float(gains.max_damping),
     )
-    qdot_l = J_P_pinv @ (v_task - J[:, e] * qdot_e)
-    qdot_l[e] += qdot_e
-    N_l = N_P.copy()
-    N_l[e, e] -= 1.0
-    return (1.0 - h) * qdot_1 + h * qdot_l, (1.0 - h) * N + h * N_l
 
 
 def redundant_joint_reference(
@@ -400,32 +343,21 @@ def redundant_joint_reference(
         gains: the gains (K_axis, K_posture, pseudo-inverse damping).
         z_des_W: the desired direction of F's z axis in world.
     """
-    J_pinv, N = damped_pseudo_inverse(
-        J=J,
-        threshold=gains.singular_value_threshold,
-        max_damping=gains.max_damping,
+    elbow = gains.elbow_joint
+    return _kernel.redundant_joint_reference(
+        _matrix(J),
+        _matrix(J_w),
+        _matrix(R_WF),
+        _matrix(q),
+        _matrix(q_nominal),
+        _matrix(v_task),
+        _matrix(z_des_W),
+        float(gains.K_axis),
+        float(gains.K_posture),
+        -1 if elbow is None else int(elbow),
+        math.radians(gains.elbow_min_bend_deg),
+        math.radians(gains.elbow_band_deg),
+        float(gains.K_p),
+        float(gains.singular_value_threshold),
+        float(gains.max_damping),
     )
-    qdot_1 = J_pinv @ v_task
-    if gains.elbow_joint is not None:
-        qdot_1, N = elbow_limited_reference(
-            J=J,
-            q=q,
-            q_nominal=q_nominal,
-            v_task=v_task,
-            qdot_1=qdot_1,
-            N=N,
-            gains=gains,
-        )
-    xy_F = R_WF[:, :2].T
-    J_a = xy_F @ J_w
-    w_a = xy_F @ (gains.K_axis * cross3(R_WF[:, 2], z_des_W))
-    J_aN = J_a @ N
-    J_aN_pinv = damped_inverse(
-        J=J_aN,
-        threshold=gains.singular_value_threshold,
-        max_damping=gains.max_damping,
-    )
-    qdot_2 = J_aN_pinv @ (w_a - J_a @ qdot_1)
-    N_2 = N - J_aN_pinv @ J_aN
-    qdot_3 = N_2 @ (gains.K_posture * (q_nominal - q))
-    return qdot_1 + qdot_2 + qdot_3

@@ -192,9 +192,13 @@ def damped_pseudo_inverse(
     singularities; the projector is ``I - J^# J``. Computed, without an
     SVD, as ``J^# = J^T (J J^T + lambda^2 I)^-1`` (``damped_inverse``).
     """
-    return _kernel.damped_pseudo_inverse(
-        _matrix(J), float(threshold), float(max_damping)
-    )
+    J = _matrix(J)
+    if J.shape[0] in (2, 3):
+        return _kernel.damped_pseudo_inverse(
+            J, float(threshold), float(max_damping)
+        )
+    J_pinv = damped_inverse(J=J, threshold=threshold, max_damping=max_damping)
+    return J_pinv, np.eye(J.shape[1]) - J_pinv @ J
 
 
 def damped_inverse(
@@ -210,11 +214,20 @@ def damped_inverse(
     and 3 (the tool point and the axis task) A's eigenvalue and inverse
     are closed forms; the 3 x 3 one first tries the lower bound ``det(A)
     / (sum of A's principal 2 x 2 minors) <= s_min^2``, and asks LAPACK
-    for s_min^2 only when that bound is below threshold^2.
+    for s_min^2 (Jacobi rotations) only when that bound is below
+    threshold^2; other m ask LAPACK.
     """
-    return _kernel.damped_inverse(
-        _matrix(J), float(threshold), float(max_damping)
-    )
+    J = _matrix(J)
+    m = J.shape[0]
+    if m in (2, 3):
+        return _kernel.damped_inverse(J, float(threshold), float(max_damping))
+    A = J @ J.T
+    s2_min = max(float(np.linalg.eigvalsh(A)[0]), 0.0)
+    threshold2 = threshold * threshold
+    lam2 = 0.0
+    if s2_min < threshold2:
+        lam2 = max_damping**2 * (1.0 - s2_min / threshold2)
+    return np.linalg.solve(A + lam2 * np.eye(m), J).T
 
 
 def _matrix(x) -> np.ndarray:

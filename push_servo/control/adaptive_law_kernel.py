@@ -27,9 +27,40 @@ def _damping(s2_min, threshold2, max_damping):
 
 
 @numba.njit(cache=True)
+def _smallest_eigenvalue_3(A):
+    """The smallest eigenvalue of the symmetric 3 x 3 A, by cyclic Jacobi
+    rotations (to rounding, as LAPACK's)."""
+    B = A.copy()
+    for _ in range(50):
+        off = B[0, 1] ** 2 + B[0, 2] ** 2 + B[1, 2] ** 2
+        if off == 0.0 or off <= 1e-36 * (
+            B[0, 0] ** 2 + B[1, 1] ** 2 + B[2, 2] ** 2
+        ):
+            break
+        for p, r in ((0, 1), (0, 2), (1, 2)):
+            if B[p, r] == 0.0:
+                continue
+            theta = (B[r, r] - B[p, p]) / (2.0 * B[p, r])
+            t = math.copysign(1.0, theta) / (
+                abs(theta) + math.sqrt(theta * theta + 1.0)
+            )
+            c = 1.0 / math.sqrt(t * t + 1.0)
+            s = t * c
+            for k in range(3):
+                bkp, bkr = B[k, p], B[k, r]
+                B[k, p] = c * bkp - s * bkr
+                B[k, r] = s * bkp + c * bkr
+            for k in range(3):
+                bpk, brk = B[p, k], B[r, k]
+                B[p, k] = c * bpk - s * brk
+                B[r, k] = s * bpk + c * brk
+    return min(B[0, 0], B[1, 1], B[2, 2])
+
+
+@numba.njit(cache=True)
 def damped_inverse(J, threshold, max_damping):
-    """J^# = J^T (J J^T + lambda^2 I)^-1 of an m x n J (m <= n), n x m;
-    ``adaptive_law.damped_inverse``."""
+    """J^# = J^T (J J^T + lambda^2 I)^-1 of an m x n J (m = 2 or 3, m <=
+    n), n x m; ``adaptive_law.damped_inverse``."""
     m, n = J.shape
     A = np.empty((m, m))
     for r in range(m):
@@ -48,7 +79,7 @@ def damped_inverse(J, threshold, max_damping):
         if minors > 0.0 and det >= threshold2 * minors:
             lam2 = 0.0
         else:
-            s2_min = max(np.linalg.eigvalsh(A)[0], 0.0)
+            s2_min = max(_smallest_eigenvalue_3(A), 0.0)
             lam2 = _damping(s2_min, threshold2, max_damping)
         if lam2 > 0.0:
             a, d, f = a + lam2, d + lam2, f + lam2
@@ -77,11 +108,7 @@ def damped_inverse(J, threshold, max_damping):
         inverse[1, 0] = -b / det
         inverse[1, 1] = a / det
     else:
-        s2_min = max(np.linalg.eigvalsh(A)[0], 0.0)
-        lam2 = _damping(s2_min, threshold2, max_damping)
-        for r in range(m):
-            A[r, r] += lam2
-        return np.linalg.solve(A, np.ascontiguousarray(J)).T.copy()
+        raise ValueError("the kernel's damped_inverse takes 2 or 3 rows")
     out = np.empty((n, m))
     for r in range(n):
         for col in range(m):

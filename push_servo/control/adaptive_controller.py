@@ -308,7 +308,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
         if not self._z_des_in.HasValue(context):
             return self._z_des_W
         z = self._z_des_in.Eval(context)
-        return z / np.linalg.norm(z)
+        return z / math.sqrt(z.dot(z))
 
     def _initialize(self, context, discrete_state):
         x = self._arm_state.Eval(context)

@@ -263,19 +263,29 @@ def visual_sliding_reference(
         (Xdot_sr, S_sdelta, int_S, int_tanh) with the integrals advanced by
         one step (backward rectangle rule, including this tick).
     """
-    S_s = dXdot + gains.K_p * dX
-    S_sd = S_s0 * np.exp(-gains.k * elapsed)
-    S_sdelta = S_s - S_sd
-    int_S = int_S + period * S_sdelta
-    int_tanh = int_tanh + period * np.tanh(gains.mu * S_sdelta)
-    Xdot_sr = (
-        Xdot_sd
-        - gains.K_p * dX
-        + S_sd
-        - gains.K_1 * int_S
-        - gains.K_2 * int_tanh
+    K_p, K_1, K_2, mu = gains.K_p, gains.K_1, gains.K_2, gains.mu
+    decay = math.exp(-gains.k * elapsed)
+    Xdot_sr, S_sdelta, S_next, tanh_next = [], [], [], []
+    # Per coordinate, on floats (three of them: NumPy's per-call cost
+    # would be most of the time).
+    columns = (dX, dXdot, Xdot_sd, S_s0, int_S, int_tanh)
+    for x, xdot, xdot_d, s0, i_s, i_t in zip(
+        *(np.asarray(a, dtype=float).tolist() for a in columns), strict=True
+    ):
+        S_sd = s0 * decay
+        delta = (xdot + K_p * x) - S_sd
+        i_s = i_s + period * delta
+        i_t = i_t + period * math.tanh(mu * delta)
+        Xdot_sr.append(xdot_d - K_p * x + S_sd - K_1 * i_s - K_2 * i_t)
+        S_sdelta.append(delta)
+        S_next.append(i_s)
+        tanh_next.append(i_t)
+    return (
+        np.array(Xdot_sr),
+        np.array(S_sdelta),
+        np.array(S_next),
+        np.array(tanh_next),
     )
-    return Xdot_sr, S_sdelta, int_S, int_tanh
 
 
 def elbow_limited_reference(

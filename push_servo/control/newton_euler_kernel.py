@@ -116,7 +116,7 @@ def rigid_regressor(
             origin ([axis; origin x axis]; zero for a weld).
         carries: (n, nb), 1.0 where joint j carries body k.
         minus_g: (6,), [0; -g].
-        out: (n, 10 nb), written.
+        out: (n, >= 10 nb), its first 10 nb columns written.
     """
     nb = parent.shape[0]
     passes = sign.shape[0]
@@ -196,7 +196,7 @@ def rigid_regressor(
     # P X^T P (P swapping the halves), then z = X_k S_j.
     S = np.empty(6)
     z = np.empty(6)
-    out[:, :] = 0.0
+    out[:, : PARAMETERS_PER_BODY * nb] = 0.0
     for k in range(nb):
         j = joint_of[k]
         if j < 0:
@@ -220,3 +220,35 @@ def rigid_regressor(
                 for r in range(6):
                     x += z[r] * blocks[b, r, i]
                 out[j, PARAMETERS_PER_BODY * b + i] = x
+
+
+@numba.njit(cache=True)
+def arm_regressor(
+    q, v, v_r, vdot_r, basis, joint_of, parent, order, screw, carries,
+    minus_g, out
+):  # fmt: skip
+    """Writes Y_r of P2 eq. (17), ``[Y_rigid | diag(v_r) | diag(vdot_r)]``
+    (n x 10 nb + 2 n), into ``out``: the rigid columns by polarization,
+
+        Y_ID(q, (v + v_r) / 2, vdot_r, gravity) - Y_ID(q, (v - v_r) / 2,
+        0, no gravity),
+
+    then the friction and rotor columns (``regressor``'s theta layout).
+    The chain arguments are ``rigid_regressor``'s.
+    """
+    n = q.shape[0]
+    qdot = np.empty((2, n))
+    qddot = np.zeros((2, n))
+    for i in range(n):
+        qdot[0, i] = 0.5 * (v[i] + v_r[i])
+        qdot[1, i] = 0.5 * (v[i] - v_r[i])
+        qddot[0, i] = vdot_r[i]
+    rigid_regressor(
+        q, qdot, qddot, np.array([1.0, 0.0]), np.array([1.0, -1.0]),
+        basis, joint_of, parent, order, screw, carries, minus_g, out
+    )  # fmt: skip
+    rigid = PARAMETERS_PER_BODY * parent.shape[0]
+    out[:, rigid:] = 0.0
+    for i in range(n):
+        out[i, rigid + i] = v_r[i]
+        out[i, rigid + n + i] = vdot_r[i]

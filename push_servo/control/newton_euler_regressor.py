@@ -51,7 +51,10 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
 
-from push_servo.control.newton_euler_kernel import rigid_regressor
+from push_servo.control.newton_euler_kernel import (
+    arm_regressor,
+    rigid_regressor,
+)
 
 PARAMETERS_PER_BODY = 10
 
@@ -325,6 +328,31 @@ class NewtonEulerRegressor:
             gravity=self._gravity,
             signs=self._signs,
             out=out,
+        )
+        return out
+
+    def calc_with_joint_columns(
+        self,
+        *,
+        q: np.ndarray,
+        v: np.ndarray,
+        v_r: np.ndarray,
+        vdot_r: np.ndarray,
+    ) -> np.ndarray:
+        """Returns ``[calc(...) | diag(v_r) | diag(vdot_r)]`` (n x 10 nb
+        + 2 n): Y_r of P2 eq. (17) with one viscous friction and one
+        reflected rotor inertia column per joint (``regressor``'s theta
+        layout), in one compiled evaluation."""
+        n = self._n
+        out = np.empty((n, PARAMETERS_PER_BODY * self._nb + 2 * n))
+        arm_regressor(
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(v, dtype=float),
+            np.ascontiguousarray(v_r, dtype=float),
+            np.ascontiguousarray(vdot_r, dtype=float),
+            *self._chain,
+            self._minus_g,
+            out,
         )
         return out
 

@@ -363,9 +363,6 @@ class ArmRegressor:
         self._newton_euler = NewtonEulerRegressor(
             plant=plant, joints=joints, bodies=bodies
         )
-        self._rows = np.arange(self._n)
-        self._friction_columns = self._num_rigid + self._rows
-        self._rotor_columns = self._num_rigid + self._n + self._rows
 
     @property
     def num_joints(self) -> int:
@@ -390,10 +387,6 @@ class ArmRegressor:
         names += [f"{j}/I_r" for j in self._joint_names]
         return names
 
-    def _rigid_columns(self, *, q, v, v_r, vdot_r, out) -> None:
-        """Writes the rigid columns of Y_r (n x 10 num_bodies) into out."""
-        self._newton_euler.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=out)
-
     def calc(
         self,
         *,
@@ -403,10 +396,6 @@ class ArmRegressor:
         vdot_r: np.ndarray,
     ) -> np.ndarray:
         """Returns Y_r(q, qdot=v, qdot_r=v_r, qddot_r=vdot_r), n x m."""
-        n, rigid = self._n, self._num_rigid
-        Y = np.zeros((n, rigid + 2 * n))
-        self._rigid_columns(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=Y[:, :rigid])
-        rows = self._rows
-        Y[rows, self._friction_columns] = v_r
-        Y[rows, self._rotor_columns] = vdot_r
-        return Y
+        return self._newton_euler.calc_with_joint_columns(
+            q=q, v=v, v_r=v_r, vdot_r=vdot_r
+        )

@@ -387,6 +387,21 @@ class ArmRegressor:
         names += [f"{j}/I_r" for j in self._joint_names]
         return names
 
+    def _rigid_columns(self, *, q, v, v_r, vdot_r, out) -> None:
+        """Writes the rigid columns of Y_r (n x 10 num_bodies) into out."""
+        self._newton_euler.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=out)
+
+    def _calc_from_rigid_columns(self, *, q, v, v_r, vdot_r) -> np.ndarray:
+        """Y_r of ``calc`` from ``_rigid_columns`` and the friction and
+        rotor columns (for a subclass with other rigid columns)."""
+        n, rigid = self._n, self._num_rigid
+        Y = np.zeros((n, rigid + 2 * n))
+        self._rigid_columns(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=Y[:, :rigid])
+        rows = np.arange(n)
+        Y[rows, rigid + rows] = v_r
+        Y[rows, rigid + n + rows] = vdot_r
+        return Y
+
     def calc(
         self,
         *,

@@ -111,6 +111,18 @@ class AutoDiffArmRegressor(ArmRegressor):
         v[self._v_indices] = v_instance
         return v
 
+    def calc(
+        self,
+        *,
+        q: np.ndarray,
+        v: np.ndarray,
+        v_r: np.ndarray,
+        vdot_r: np.ndarray,
+    ) -> np.ndarray:
+        """Returns Y_r(q, qdot=v, qdot_r=v_r, qddot_r=vdot_r), n x m, its
+        rigid columns from Drake's AutoDiffXd dynamics."""
+        return self._calc_from_rigid_columns(q=q, v=v, v_r=v_r, vdot_r=vdot_r)
+
     def _rigid_columns(self, *, q, v, v_r, vdot_r, out) -> None:
         plant = self._ad_plant
         context = self._ad_context

@@ -83,6 +83,20 @@ def test_matches_autodiff_reference(any_arm):
         assert np.abs(Y - expected).max() <= TOLERANCE * scale
 
 
+def test_reference_does_not_use_the_kernel(iiwa_tool):
+    """The AutoDiff reference computes Y_r from Drake alone: without the
+    Newton-Euler regressor it inherits, it gives the same matrix."""
+    plant, instance = iiwa_tool
+    dut = ArmRegressor(plant=plant, model_instance=instance)
+    reference = AutoDiffArmRegressor(plant=plant, model_instance=instance)
+    reference._newton_euler = None
+    rng = np.random.default_rng(17)
+    q, v, v_r, vdot_r = next(_states(rng, dut.num_joints, 1))
+    Y = reference.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r)
+    expected = dut.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r)
+    assert np.abs(Y - expected).max() <= TOLERANCE * np.abs(expected).max()
+
+
 def _drake_rhs(plant, context, instance, *, q, v, v_r, vdot_r):
     """M vdot_r + C(q, v) v_r + g + B v_r from Drake: CalcMassMatrix, the
     polarized CalcBiasTerm, CalcGravityGeneralizedForces, joint damping;

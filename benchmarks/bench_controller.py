@@ -5,11 +5,10 @@
 
 Times, in one run, on one arm of the controllers' own plant (the iiwa14
 with its tool, ``MakeArmControlPlant``, 94 parameters), each at a new
-random state per call as in the closed loop (so the regressor's cache of
-the position-dependent kinematics never hits):
+random state per call as in the closed loop:
 
-- ``ArmRegressor.calc``, the NumPy recursive Newton-Euler regressor, and
-  the same at a repeated q (its velocity-dependent part only);
+- ``ArmRegressor.calc``, the recursive Newton-Euler regressor (Numba),
+  and the same at a repeated q;
 - ``AutoDiffArmRegressor.calc``, the reference (Drake's AutoDiffXd inverse
   dynamics and bias term), with the largest difference between the two;
 - one discrete update of ``AdaptiveVisualTorqueController`` with its inputs
@@ -17,7 +16,7 @@ the position-dependent kinematics never hits):
   with each regressor, one period after the previous one and from its
   result (before issue 13 every timed tick was the first tick again: the
   same work but for the visual prediction);
-- with ``--revisions``, the same tick (NumPy regressor) of the
+- with ``--revisions``, the same tick (Newton-Euler regressor) of the
   controller as of each git revision given and of the working tree, in
   interleaved blocks too (``revisions.load_revision``), to measure what
   each commit bought in one run; ``--ticks-only`` leaves out the
@@ -201,10 +200,10 @@ def main() -> None:
     print(f"plant: iiwa14 + tool, {numpy_reg.num_parameters} parameters")
     print("                                       wall [us]   CPU [us]")
     rows = [
-        ("regressor calc, NumPy Newton-Euler", t_numpy),
-        ("  same q (kinematics cached)", t_numpy_same_q),
+        ("regressor calc, Newton-Euler", t_numpy),
+        ("  same q", t_numpy_same_q),
         ("regressor calc, AutoDiff reference", t_autodiff),
-        ("controller tick, NumPy", ticks["numpy"]),
+        ("controller tick, Newton-Euler", ticks["numpy"]),
         ("controller tick, AutoDiff", ticks["autodiff"]),
     ]
     for label, (wall, cpu) in rows:
@@ -212,7 +211,7 @@ def main() -> None:
     calc_ratio = np.divide(t_autodiff, t_numpy)
     tick_ratio = np.divide(ticks["autodiff"], ticks["numpy"])
     print(
-        f"ratio AutoDiff / NumPy: calc {calc_ratio[0]:.1f} "
+        f"ratio AutoDiff / Newton-Euler: calc {calc_ratio[0]:.1f} "
         f"(CPU {calc_ratio[1]:.1f}), tick {tick_ratio[0]:.2f} "
         f"(CPU {tick_ratio[1]:.2f})"
     )

@@ -47,8 +47,8 @@ Christoffel C independently from finite differences of M and check both
 facts.
 
 Computation. The rigid columns come from a recursive Newton-Euler
-regressor in NumPy (``newton_euler_regressor``): the chain is read from
-the plant once, and one evaluation is
+regressor compiled with Numba (``newton_euler_regressor``): the chain is
+read from the plant once, and one evaluation is
 
     Y_rigid = Y_ID(q, (qdot + qdot_r) / 2, qddot_r, with gravity)
               - Y_ID(q, (qdot - qdot_r) / 2, 0, no gravity),
@@ -363,9 +363,6 @@ class ArmRegressor:
         self._newton_euler = NewtonEulerRegressor(
             plant=plant, joints=joints, bodies=bodies
         )
-        self._rows = np.arange(self._n)
-        self._friction_columns = self._num_rigid + self._rows
-        self._rotor_columns = self._num_rigid + self._n + self._rows
 
     @property
     def num_joints(self) -> int:
@@ -394,6 +391,17 @@ class ArmRegressor:
         """Writes the rigid columns of Y_r (n x 10 num_bodies) into out."""
         self._newton_euler.calc(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=out)
 
+    def _calc_from_rigid_columns(self, *, q, v, v_r, vdot_r) -> np.ndarray:
+        """Y_r of ``calc`` from ``_rigid_columns`` and the friction and
+        rotor columns (for a subclass with other rigid columns)."""
+        n, rigid = self._n, self._num_rigid
+        Y = np.zeros((n, rigid + 2 * n))
+        self._rigid_columns(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=Y[:, :rigid])
+        rows = np.arange(n)
+        Y[rows, rigid + rows] = v_r
+        Y[rows, rigid + n + rows] = vdot_r
+        return Y
+
     def calc(
         self,
         *,
@@ -403,10 +411,6 @@ class ArmRegressor:
         vdot_r: np.ndarray,
     ) -> np.ndarray:
         """Returns Y_r(q, qdot=v, qdot_r=v_r, qddot_r=vdot_r), n x m."""
-        n, rigid = self._n, self._num_rigid
-        Y = np.zeros((n, rigid + 2 * n))
-        self._rigid_columns(q=q, v=v, v_r=v_r, vdot_r=vdot_r, out=Y[:, :rigid])
-        rows = self._rows
-        Y[rows, self._friction_columns] = v_r
-        Y[rows, self._rotor_columns] = vdot_r
-        return Y
+        return self._newton_euler.calc_with_joint_columns(
+            q=q, v=v, v_r=v_r, vdot_r=vdot_r
+        )

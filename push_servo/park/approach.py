@@ -26,6 +26,7 @@ import numpy as np
 
 from push_servo.park.frame import Frame
 from push_servo.park.goal_position import at_goal_position
+from push_servo.park.in_view import home_markers_in_view
 from push_servo.park.motion import (
     behind_contact,
     segments_done,
@@ -144,13 +145,19 @@ def wait_step(
     ):
         state.outcome = Outcome.PARKED  # Parked by the last move.
         return state, Phase.DONE
+    if not np.all(np.isfinite(state.home_markers)):
+        # The first plan: the arms at home (``home_markers_in_view``).
+        T = np.eye(3) if frame.transfer is None else frame.transfer
+        state.home_markers = apply_homography(
+            H=np.linalg.inv(T), p=np.asarray(frame.markers, float)
+        )
     plane = still_plane(rig=models.rig, frame=frame, state=state)
     up = up_of(frame, plane, setup)
     inputs = dict(
         corners=frame.corners_left,
         H_IO=frame.H_IO,
         target_corners=target_in_view(models=models, transfer=frame.transfer),
-        p_arms=frame.markers,
+        p_arms=home_markers_in_view(state=state, transfer=frame.transfer),
         size=models.box_size,
         gains=setup.gains,
         config=config,

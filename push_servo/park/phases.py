@@ -217,7 +217,9 @@ class SupervisorState:
     the box in both images (the approach also moves from them while an arm
     hides the box, ``steps.box_as_last_seen``); ``box_seen_last``, whether
     the last frame with both markers showed the box (left);
-    ``camera_moves`` seen so far; ``replan`` once the retreat after one
+    ``camera_moves`` seen so far; ``home_markers``: the markers where
+    the arms stood at the first plan (their home), in the target image
+    (``in_view.home_markers_in_view``); ``replan`` once the retreat after one
     (or out of the box's view) must plan again; ``regaining`` while the
     arms go back to where the box was seen from (``park.view``).
 
@@ -295,6 +297,7 @@ class SupervisorState:
     still_right: np.ndarray = _vector((4, 2))
     still_count: int = _scalar(int)
     camera_moves: int = _scalar(int)
+    home_markers: np.ndarray = _vector((2, 2))
     replan: bool = _scalar(bool, False)
     regaining: bool = _scalar(bool, False)
     arms: tuple[ArmState, ...] = dc.field(default=(), metadata={"kind": "arms"})
@@ -320,6 +323,7 @@ def initial_state(*, num_arms: int = 2) -> SupervisorState:
         seen_corners=np.full((4, 2), np.nan),
         seen_corners_right=np.full((4, 2), np.nan),
         seen_markers=np.full((2, 2), np.nan),
+        home_markers=np.full((2, 2), np.nan),
         seen_transfer=np.eye(3),
         arms=tuple(ArmState() for _ in range(num_arms)),
     )

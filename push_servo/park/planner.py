@@ -28,6 +28,8 @@ corners, the arms' markers) and the nominal box size:
 7. When nothing of steps 1-4 is left, the turn in place to the goal
    heading (``heading_turn``), before a refusal.
 5. Each pushing point goes to the arm whose marker is nearer (image).
+   ``p_arms`` are the markers where the arms stood at home
+   (``in_view.home_markers_in_view``): the arms' sides of the box.
 6. With a reach test (``park.reach``), every contact asked of an arm is
    within its reach: a push's pushing points where the push starts (at
    the goal the face the arms push is within their reach in a fair

@@ -17,7 +17,7 @@ from park_test_helpers import (
     step_until,
 )
 
-from push_servo.park.approach import made_progress
+from push_servo.park.approach import made_progress, wait_step
 from push_servo.park.camera_move import camera_jumped, explained_by_zoom
 from push_servo.park.phases import Outcome, Phase, initial_state
 from push_servo.park.steps import advance
@@ -67,6 +67,30 @@ def test_a_stalled_push_without_progress_still_fails():
     )
     assert visited == [Phase.PUSH, Phase.RETREAT, Phase.FAILED]
     assert state.outcome == Outcome.PUSH_STALLED
+
+
+def test_the_planner_takes_the_arms_sides_from_their_home():
+    """After a turn the markers stand on opposite faces of the box, their
+    mean on the box (wide seed 1015 was refused every push so): the plan
+    takes the arms' sides from where the markers stood at the first plan,
+    and plans the push it planned from home. Taken from the markers where
+    they stand, the same image plans another turn."""
+    bench = Bench()
+    home = bench.frame(t=0.0, pose=START)
+    first, _ = wait_step(home, initial_state(), bench.setup)
+    np.testing.assert_allclose(first.home_markers, home.markers)
+    x, y = START[:2]
+    beside = np.array([[x, y + 0.25, 0.15], [x, y - 0.25, 0.15]])
+    frame = bench.frame(t=0.04, pose=START, markers_W=beside)
+    after = dc.replace(
+        first.copy(), phase=Phase.WAIT, turned=True, turns_in_a_row=1
+    )
+    state, phase = wait_step(frame, after, bench.setup)
+    assert phase == Phase.LIFT and not state.turning
+    np.testing.assert_allclose(state.plan, first.plan)
+    unknown = dc.replace(after.copy(), home_markers=np.full((2, 2), np.nan))
+    state, _ = wait_step(frame, unknown, bench.setup)
+    assert state.turning
 
 
 def test_progress_is_measured_against_the_plan():

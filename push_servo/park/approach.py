@@ -30,6 +30,7 @@ from push_servo.park.in_view import home_markers_in_view
 from push_servo.park.motion import (
     behind_contact,
     segments_done,
+    stagger,
     start_segment,
     waypoint,
 )
@@ -319,6 +320,8 @@ def move_step(
             # the box at 2.8 kN.
             speed=None if phase == Phase.DOWN else config.approach_speed,
         )
+    if phase == Phase.LIFT:
+        stagger(state.arms)
     return state, after
 
 

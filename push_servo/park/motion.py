@@ -47,6 +47,24 @@ def start_segment(
         arm.T = max(min_time, _PEAK_SPEED * distance / speed)
 
 
+def stagger(arms) -> None:
+    """The move over to the next contacts (ABOVE), one arm after the
+    other when an arm would end nearer where the other stands now than
+    half the way the two will stand apart: that arm waits (its segment
+    starts when the other's ends) while the other moves out of its place.
+    Moving together, wide seeds 1010 and 1017 met arm on arm at 1.7-2.2
+    kN: after a push on one face, the couple that followed sent one arm
+    over the box to the far face and the other onto the first's place."""
+    a, b = arms
+    half = 0.5 * float(np.linalg.norm(a.p1 - b.p1))
+    into_b = float(np.linalg.norm(a.p1 - b.p0))  # a's end from b's start
+    into_a = float(np.linalg.norm(b.p1 - a.p0))
+    if min(into_a, into_b) >= half:
+        return
+    first, second = (a, b) if into_a < into_b else (b, a)
+    second.t0 = first.t0 + first.T
+
+
 def segments_done(state: SupervisorState, *, margin: float) -> bool:
     """True once every arm's segment has ended ``margin`` s ago."""
     return all(state.clock >= a.t0 + a.T + margin for a in state.arms)

@@ -21,6 +21,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from push_servo.park.desired import DesiredPath
 from push_servo.park.frame import Frame
+from push_servo.park.in_view import push_target
 from push_servo.park.phases import (
     ArmState,
     Phase,
@@ -30,7 +31,6 @@ from push_servo.park.phases import (
     SupervisorState,
     initial_state,
     pack,
-    target_in_view,
     unpack_state,
 )
 from push_servo.park.reach import arm_base, sheared_bases
@@ -191,11 +191,13 @@ class PushSupervisor(LeafSystem):
             "target_corners",
             8,
             lambda c, o: o.SetFromVector(
-                target_in_view(
-                    models=self._models, transfer=self._transfer(c)
+                push_target(
+                    models=self._models,
+                    transfer=self._transfer(c),
+                    turn=self._view(c).target_turn,
                 ).ravel()
             ),
-            prerequisites_of_calc={transfer},
+            prerequisites_of_calc=xd | {transfer},
         )
         markers = {
             self.input_port_ticket(self._in[f"{arm}_marker_pixel"].get_index())

@@ -26,7 +26,7 @@ import numpy as np
 
 from push_servo.park.frame import Frame
 from push_servo.park.goal_position import at_goal_position
-from push_servo.park.in_view import home_markers_in_view, push_target
+from push_servo.park.in_view import home_markers_in_view
 from push_servo.park.motion import (
     behind_contact,
     segments_done,
@@ -183,17 +183,7 @@ def wait_step(
         state.outcome = REFUSAL_OUTCOMES[move.reason]
         return state, Phase.FAILED
     state.prediction = move.prediction
-    state.target_turn = move.target_turn
     state.moves += 1
-    if move.target_turn != 0.0:  # Measured against the push's target.
-        x = polar_state_from_corners(
-            corners=frame.corners_left,
-            target_corners=push_target(
-                models=models, transfer=frame.transfer, turn=move.target_turn
-            ),
-            y_obj=np.array([0.0, 1.0]),
-            size=models.box_size,
-        )
     state.move_rho, state.move_phi = float(x[0]), abs(float(x[2]))
     if move.turn is None:
         state.pushes += 1
@@ -447,9 +437,7 @@ def made_progress(state: SupervisorState) -> bool:
 def retreat_step(
     frame: Frame, state: SupervisorState, setup: Setup
 ) -> tuple[SupervisorState, Phase]:
-    """RETREAT: once back, DONE; after a turn, WAIT to plan the push, and
-    after a push to the goal's position (``position_first``) to plan the
-    final turn; on
+    """RETREAT: once back, DONE; after a turn, WAIT to plan the push; on
     the way back into the box's view (``park.view``), WAIT as soon as both
     images show the box; after
     a stalled push that made progress (``made_progress``) and left an
@@ -485,9 +473,5 @@ def retreat_step(
         else:
             state.outcome = Outcome.PUSH_STALLED
         return state, Phase.FAILED
-    if state.target_turn != 0.0:
-        # At the goal's position (``position_first``): the final turn.
-        state.settle = 0.0
-        return state, Phase.WAIT
     state.outcome = Outcome.PARKED
     return state, Phase.DONE

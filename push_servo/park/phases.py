@@ -193,10 +193,8 @@ class SupervisorState:
     (``enabled``); ``t_last`` is the time of the last update. ``plane_n``,
     ``plane_d``: the box's top plane (``park.top_plane``), fitted when
     ``plane_scale`` was the target transfer's zoom. ``plan``: the current
-    ``PushPlan`` as its port vector; ``target_turn``: how far (rad) the
-    push's target is the goal turned in place (``in_view.push_target``);
-    ``prediction``: the rollout's verdict ``[converges, position error
-    (m), yaw error (deg), time (s)]``.
+    ``PushPlan`` as its port vector; ``prediction``: the rollout's verdict
+    ``[converges, position error (m), yaw error (deg), time (s)]``.
 
     Push: ``settle`` (s within the tolerances), ``theta_ref`` (the
     commanded image heading), ``G_last`` and ``H_last`` (the box's image
@@ -257,7 +255,6 @@ class SupervisorState:
     plane_d: float = _scalar()
     plane_scale: float = _scalar()
     plan: np.ndarray = _vector((7,))
-    target_turn: float = _scalar()
     prediction: np.ndarray = _vector((4,))
     pushes: int = _scalar(int)
     moves: int = _scalar(int)

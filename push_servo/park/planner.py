@@ -24,14 +24,9 @@ corners, the arms' markers) and the nominal box size:
    from the turned box's image is predicted to park it; when none is, the
    turn after which a push is predicted to end nearest the goal, unless
    the push from here ends nearer. After the turn the planner runs again
-   on the new image. A turn and push predicted to park the box is taken
-   before a push from here, or a turn of step 3, that is not.
-8. When neither the push from here nor a turn and push is predicted to
-   park the box: a push to the goal's position with the heading the box
-   has, then step 0's turn at the goal (``position_first``), a turn
-   before it included.
-7. When nothing of steps 1-4 and 8 is left, the turn in place to the
-   goal heading (``heading_turn``), before a refusal.
+   on the new image.
+7. When nothing of steps 1-4 is left, the turn in place to the goal
+   heading (``heading_turn``), before a refusal.
 5. Each pushing point goes to the arm whose marker is nearer (image).
    ``p_arms`` are the markers where the arms stood at home
    (``in_view.home_markers_in_view``): the arms' sides of the box.
@@ -50,21 +45,17 @@ import math
 
 import numpy as np
 
-from push_servo.park.arms_side import WithinReach, assign_pushers
+from push_servo.park.arms_side import (
+    WithinReach,
+    arms_side_predicate,
+    assign_pushers,
+)
 from push_servo.park.couple_turn import TurnPlan, couple_turn, plan_turn
 from push_servo.park.goal_position import at_goal_position, goal_offset_m
-from push_servo.park.position_first import PositionFirst, position_first
-from push_servo.park.push_move import (
-    TURN_SEARCH_DEG,
-    TURN_SEARCH_STEP,
-    goal_heading_turn,
-    push_move,
-    verdict_error,
-    verdict_of,
-)
 from push_servo.pushing.box_rotation import (
     heading_error,
     state_after_turn,
+    turn_to_zero,
     turned_corners,
 )
 from push_servo.pushing.control_law import PolarGains
@@ -72,7 +63,16 @@ from push_servo.pushing.plan import PushPlan
 from push_servo.pushing.polar_state import (
     object_homography,
 )
+from push_servo.pushing.push_direction import choose_push_direction
+from push_servo.pushing.push_prediction import (
+    choose_predicted_direction,
+    predicted_error,
+)
 from push_servo.scene.scenario import ParkConfig
+
+TURN_SEARCH_DEG, TURN_SEARCH_STEP = 90, 15
+"""The largest turn ``search_turn`` tries and its steps (deg, either
+sense)."""
 
 
 @dc.dataclass(frozen=True)
@@ -84,8 +84,6 @@ class Move:
     ran). ``pushers[i]``: the pushing point (0 left, 1 right) of arm ``i``.
     ``final_pose``: where that rollout ends, ``(x, y, yaw)`` in the frame
     of the box now (m, rad), for a push from here; None otherwise.
-    ``target_turn``: how far (rad) the push's target is the goal turned
-    in place (``position_first``; 0: the goal itself).
     """
 
     push: PushPlan
@@ -93,7 +91,6 @@ class Move:
     pushers: tuple[int, int]
     turn: TurnPlan | None = None
     final_pose: np.ndarray | None = None
-    target_turn: float = 0.0
 
 
 @dc.dataclass(frozen=True)
@@ -110,6 +107,36 @@ AT_GOAL_NO_TURN_NOW = "at the goal's position; no turn allowed now"
 AT_GOAL_NO_TURN = "at the goal's position; no turn the arms can make parks it"
 
 
+def _push_move(
+    *, corners, H_IO, target_corners, p_arms, config, rules, within_reach
+):
+    """The push of steps 1-2 from ``corners``: (choice, predicted) or
+    None when no direction is pushable."""
+    choice = choose_push_direction(
+        corners=corners,
+        target_corners=target_corners,
+        reachable=arms_side_predicate(
+            H_IO=H_IO,
+            p_arms=p_arms,
+            cone_deg=config.arm_side_cone_deg,
+            max_cross=config.arm_max_cross or None,
+            within_reach=within_reach,
+        ),
+        **rules,
+    )
+    if not choice.feasible or choice.pushing is None:
+        return None
+    predicted = choose_predicted_direction(
+        choice=choice,
+        corners=corners,
+        target_corners=target_corners,
+        lever=config.omega_lever,
+        reference=config.reference,
+        **rules,
+    )
+    return choice, predicted
+
+
 def _nearer(move: Move | None, verdict: np.ndarray) -> bool:
     """Whether ``move`` (a push from here) is predicted to end at least as
     near the goal as a turn and push whose verdict is ``verdict`` and
@@ -120,7 +147,36 @@ def _nearer(move: Move | None, verdict: np.ndarray) -> bool:
         or not np.all(np.isfinite(move.prediction[1:3]))
     ):
         return False
-    return verdict_error(move.prediction) <= verdict_error(verdict)
+    return _error(move.prediction) <= _error(verdict)
+
+
+def _error(verdict) -> float:
+    """``predicted_error`` of a verdict ``[converges, m, deg, s]``."""
+    return predicted_error(position_error=verdict[1], yaw_error_deg=verdict[2])
+
+
+def _verdict(pred) -> np.ndarray:
+    return np.array(
+        [
+            float(pred.converges),
+            pred.position_error,
+            pred.yaw_error_deg,
+            pred.time,
+        ]
+    )
+
+
+def _goal_heading_turn(*, H_IO, target, size) -> float:
+    """The turn in place (rad, signed, object frame) that gives the box
+    the goal's heading (``turn_to_zero`` of ``phi_bar``)."""
+    angle, _ = turn_to_zero(
+        H_IO=H_IO,
+        target_corners=target,
+        size=size,
+        y_obj=np.array([0.0, 1.0]),
+        component=2,
+    )
+    return angle
 
 
 def _candidate_turns(*, H_IO, target, size, at_goal, config):
@@ -130,7 +186,7 @@ def _candidate_turns(*, H_IO, target, size, at_goal, config):
     first."""
     angles = []
     if at_goal:
-        angle = goal_heading_turn(H_IO=H_IO, target=target, size=size)
+        angle = _goal_heading_turn(H_IO=H_IO, target=target, size=size)
         if abs(angle) <= math.radians(TURN_SEARCH_DEG):
             angles.append(angle)
     for deg in range(TURN_SEARCH_STEP, TURN_SEARCH_DEG + 1, TURN_SEARCH_STEP):
@@ -190,7 +246,7 @@ def search_turn(
         H_IO=H_IO, target=target, size=size, at_goal=at_goal, config=config
     ):
         corners = turned_corners(H_IO=H_IO, size=size, angle=angle)
-        found = push_move(
+        found = _push_move(
             corners=corners,
             H_IO=object_homography(corners=corners, size=size),
             target_corners=target,
@@ -208,7 +264,7 @@ def search_turn(
         converges = predicted is not None and predicted.prediction.converges
         if not (parked or converges):
             if predicted is not None:
-                error = verdict_error(verdict_of(predicted.prediction))
+                error = _error(_verdict(predicted.prediction))
                 turn = turn_by(angle) if error < fallback_error else None
                 if turn is not None:  # The arms make this turn.
                     fallback, fallback_error = (turn, predicted), error
@@ -218,7 +274,7 @@ def search_turn(
             continue
         if converges:
             push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
-            return turn, push, verdict_of(predicted.prediction)
+            return turn, push, _verdict(predicted.prediction)
         # Parked by the turn alone: the push after it is never made (WAIT
         # ends the episode), so any plan will do: the couple's.
         push = PushPlan(y_obj=-turn.inward[0], p_obj=turn.points)
@@ -226,7 +282,7 @@ def search_turn(
     if fallback is not None:
         turn, predicted = fallback
         push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
-        return turn, push, verdict_of(predicted.prediction)
+        return turn, push, _verdict(predicted.prediction)
     return None
 
 
@@ -287,7 +343,7 @@ def plan(
             p_arms=p_arms,
             may_turn=may_turn and config.turn_first,
         )
-    found = push_move(
+    found = _push_move(
         corners=corners,
         H_IO=H_IO,
         target_corners=target_corners,
@@ -305,7 +361,7 @@ def plan(
         turn = final_pose = None
         if predicted is not None:
             y_obj, p_obj = predicted.y_obj, predicted.pushing_obj
-            prediction = verdict_of(predicted.prediction)
+            prediction = _verdict(predicted.prediction)
             final_pose = predicted.prediction.final_pose
             if config.turn_first and may_turn:
                 turn = plan_turn(
@@ -325,30 +381,14 @@ def plan(
             turn=turn,
             final_pose=final_pose,
         )
-        if prediction[0] > 0.5:
+        if turn is not None or prediction[0] > 0.5:
             return move
-    turning = may_turn and config.turn_first
-    search = searched() if turning else None
-    if search is not None and search[2][0] > 0.5:
-        return _turn_move(searched=search, H_IO=H_IO, p_arms=p_arms)
-    first = position_first(
-        H_IO=H_IO,
-        target_corners=target_corners,
-        p_arms=p_arms,
-        size=size,
-        config=config,
-        rules=rules,
-        may_turn=turning,
-        within_reach=within_reach,
-    )
-    if first is not None:
-        return _position_move(first=first, H_IO=H_IO, p_arms=p_arms)
-    if move is not None and move.turn is not None:
-        return move
-    if search is not None and not _nearer(move, search[2]):
-        return _turn_move(searched=search, H_IO=H_IO, p_arms=p_arms)
+    if may_turn and config.turn_first:
+        found = searched()
+        if found is not None and not _nearer(move, found[2]):
+            return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
     if move is None:
-        if turning:
+        if may_turn and config.turn_first:
             turn = heading_turn(
                 H_IO=H_IO,
                 target_corners=target_corners,
@@ -361,26 +401,6 @@ def plan(
                 return turn
         return Refused(reason=NO_PUSH)
     return move
-
-
-def _position_move(*, first: PositionFirst, H_IO, p_arms) -> Move:
-    """The ``Move`` of ``position_first``'s answer: its turn first, or
-    the push towards the turned target (``Move.target_turn``)."""
-    _, predicted = first.found
-    push = PushPlan(y_obj=predicted.y_obj, p_obj=predicted.pushing_obj)
-    if first.turn is not None:
-        return _turn_move(
-            searched=(first.turn, push, verdict_of(predicted.prediction)),
-            H_IO=H_IO,
-            p_arms=p_arms,
-        )
-    return Move(
-        push=push,
-        prediction=verdict_of(predicted.prediction),
-        pushers=assign_pushers(H_IO=H_IO, p_obj=push.p_obj, p_arms=p_arms),
-        final_pose=predicted.prediction.final_pose,
-        target_turn=first.target_turn,
-    )
 
 
 def heading_turn(
@@ -402,7 +422,7 @@ def heading_turn(
     The verdict is the turn's own: not converged, the position error left
     (``goal_offset_m``), no yaw error."""
     target = np.asarray(target_corners, float).reshape(4, 2)
-    angle = goal_heading_turn(H_IO=H_IO, target=target, size=size)
+    angle = _goal_heading_turn(H_IO=H_IO, target=target, size=size)
     degrees = abs(math.degrees(angle))
     if not config.phi_tol_deg <= degrees <= TURN_SEARCH_DEG:
         return None

@@ -21,7 +21,6 @@ from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from push_servo.park.desired import DesiredPath
 from push_servo.park.frame import Frame
-from push_servo.park.in_view import push_target
 from push_servo.park.phases import (
     ArmState,
     Phase,
@@ -31,6 +30,7 @@ from push_servo.park.phases import (
     SupervisorState,
     initial_state,
     pack,
+    target_in_view,
     unpack_state,
 )
 from push_servo.park.reach import arm_base, sheared_bases
@@ -191,13 +191,11 @@ class PushSupervisor(LeafSystem):
             "target_corners",
             8,
             lambda c, o: o.SetFromVector(
-                push_target(
-                    models=self._models,
-                    transfer=self._transfer(c),
-                    turn=self._view(c).target_turn,
+                target_in_view(
+                    models=self._models, transfer=self._transfer(c)
                 ).ravel()
             ),
-            prerequisites_of_calc=xd | {transfer},
+            prerequisites_of_calc={transfer},
         )
         markers = {
             self.input_port_ticket(self._in[f"{arm}_marker_pixel"].get_index())

@@ -690,11 +690,9 @@ def test_a_push_that_holds_still_stalls_whatever_its_error(phi):
 def test_a_turn_follows_a_turn_only_when_no_push_is_feasible(turns):
     """Right after a turn the planner plans a push; when none is feasible
     from there (wide seeds 1000 and 1001 were refused so) a second turn is
-    planned, but not a third in a row. (Turned by -10 deg: at 0 deg
-    a push to the goal's position and a turn there are planned instead,
-    ``position_first``.)"""
+    planned, but not a third in a row."""
     bench = Bench()
-    pose = (0.55, 0.05, -10.0)  # no push from here, a turn and a push are
+    pose = (0.55, 0.05, 0.0)  # no push from here, a turn and a push are
     frame = bench.frame(t=0.0, pose=pose)
     after_turn = dc.replace(
         initial_state(), moves=turns, turned=True, turns_in_a_row=turns

@@ -14,8 +14,12 @@ camera (the top plane, the waypoints, the desired points) is then stale:
   hold where they are and the episode ends, "camera moved: goal no longer
   defined" (parking in the old image would park the box elsewhere on the
   table);
-- with fiducials the target transfer already carries the goal into the
-  new view (``phases.target_in_view``): the supervisor re-fits the top
+- with fiducials the target transfer carries the goal into the new view
+  (``phases.target_in_view``) once it is measured there: a plan waits
+  for that, and the episode ends "goal lost" when the fiducials are not
+  seen in ``features_lost_timeout`` (wide seed 1007: one left the view
+  with the move, and the stale goal had every move refused). The
+  supervisor re-fits the top
   plane, holds each desired point where its marker is seen now, backs the
   fingertips off the faces if they touch the box (TURN, PUSH; before,
   they hold) and plans again from the new image (WAIT), backing the arms
@@ -128,6 +132,9 @@ def follow_camera_move(
         hold_here(frame, state, setup)
         state.outcome = Outcome.CAMERA_MOVED
         return Phase.FAILED
+    # This frame's transfer was measured in the old view: no plan until
+    # one is measured in the new (``steps.advance``).
+    state.goal_stale = True
     if frame.stereo_box_ok:  # Else WAIT fits it again before the plan.
         plane, _ = fit_top_plane(
             rig=setup.models.rig,

@@ -218,5 +218,6 @@ _SUPERVISOR_FAILURES = {
         Outcome.CAMERA_MOVED,
         Outcome.PUSH_OVERDUE,
         Outcome.ARMS_TOO_NEAR,
+        Outcome.GOAL_LOST,
     )
 }

@@ -386,10 +386,13 @@ def BuildParkController(
                 )
         else:
             builder.ConnectInput(left_image, transfer.get_input_port())
-        builder.Connect(
-            transfer.GetOutputPort("H_CT"),
-            supervisor.GetInputPort("target_transfer"),
-        )
+        for name, into in (
+            ("H_CT", "target_transfer"),
+            ("fiducials_seen", "fiducials_seen"),
+        ):
+            builder.Connect(
+                transfer.GetOutputPort(name), supervisor.GetInputPort(into)
+            )
     # The goal in the current image (mapped through a zoom).
     builder.Connect(
         supervisor.GetOutputPort("target_corners"),

@@ -26,7 +26,9 @@ class Frame:
     arm's base as its servo estimates it (``park.reach.ArmBase``), None
     when the supervisor is not given them (then no reach test).
     ``clearance``: how near the arms are to each other (m,
-    ``control.arm_clearance``; inf when not given).
+    ``control.arm_clearance``; inf when not given). ``transfer_fresh``:
+    whether ``transfer`` was measured at the last frame (the fiducials
+    seen), not held from an older one.
     """
 
     t: float
@@ -45,6 +47,7 @@ class Frame:
     markers_seen: tuple[bool, ...] | None = None
     bases: tuple | None = None
     clearance: float = math.inf
+    transfer_fresh: bool = True
 
     @property
     def arms_too_near(self) -> bool:

@@ -98,6 +98,7 @@ class Outcome(enum.IntEnum):
     REFUSED_AT_GOAL = 9
     REFUSED_AT_GOAL_NOW = 10
     ARMS_TOO_NEAR = 11
+    GOAL_LOST = 12
 
 
 OUTCOME_TEXT = {
@@ -129,6 +130,9 @@ OUTCOME_TEXT = {
     ),
     Outcome.ARMS_TOO_NEAR: (
         "arms too near: the push was ended before the arms met"
+    ),
+    Outcome.GOAL_LOST: (
+        "goal lost: the fiducials not seen since the camera moved"
     ),
 }
 """One line per outcome, for reports."""
@@ -217,7 +221,8 @@ class SupervisorState:
     the box in both images (the approach also moves from them while an arm
     hides the box, ``steps.box_as_last_seen``); ``box_seen_last``, whether
     the last frame with both markers showed the box (left);
-    ``camera_moves`` seen so far; ``home_markers``: the markers where
+    ``camera_moves`` seen so far; ``goal_stale`` from one until the target
+    transfer is measured in the new view; ``home_markers``: the markers where
     the arms stood at the first plan (their home), in the target image
     (``in_view.home_markers_in_view``); ``replan`` once the retreat after one
     (or out of the box's view) must plan again; ``regaining`` while the
@@ -297,6 +302,7 @@ class SupervisorState:
     still_right: np.ndarray = _vector((4, 2))
     still_count: int = _scalar(int)
     camera_moves: int = _scalar(int)
+    goal_stale: bool = _scalar(bool, False)
     home_markers: np.ndarray = _vector((2, 2))
     replan: bool = _scalar(bool, False)
     regaining: bool = _scalar(bool, False)

@@ -6,7 +6,8 @@ are seen, ``features_seen``: when one is lost the arms hold still and the
 phase waits, P2 sec. V), follows a
 zoom of the cameras, gives up in WAIT when the features are never seen
 and in any phase when they stay lost for ``features_lost_timeout``,
-answers a move of the camera (``park.camera_move``), backs the arms out
+answers a move of the camera (``park.camera_move``; no plan until the
+goal is measured in the new view), backs the arms out
 of the view of a box they hide (``park.view``), lets the approach
 go on from where the box was last seen while an arm hides it
 (``box_as_last_seen``), and calls the step
@@ -129,7 +130,11 @@ def advance(
     config = setup.config
     seen = frame
     frame = box_as_last_seen(frame, state)
-    ok = features_seen(frame, state.phase)
+    if seen.transfer_fresh:
+        state.goal_stale = False  # Measured in this view.
+    ok = features_seen(frame, state.phase) and not (
+        state.phase == Phase.WAIT and state.goal_stale
+    )
     dt = frame.t - state.t_last
     if state.enabled:
         state.clock += dt
@@ -153,7 +158,9 @@ def advance(
         and state.lost_time > config.features_lost_timeout
     ):
         phase = Phase.FAILED  # The arms already hold still.
-        state.outcome = Outcome.FEATURES_LOST
+        state.outcome = (
+            Outcome.GOAL_LOST if state.goal_stale else Outcome.FEATURES_LOST
+        )
     elif phase not in TERMINAL and (
         (regained := regain_view(seen, state, setup)) is not None
     ):

@@ -65,6 +65,7 @@ class PushSupervisor(LeafSystem):
         - tool_velocity_left
         - tool_velocity_right
         - target_transfer (optional)
+        - fiducials_seen (optional)
         - arms_clearance (optional)
         output_ports:
         - plan
@@ -94,7 +95,10 @@ class PushSupervisor(LeafSystem):
     - ``target_transfer`` (optional, ``perception.fiducials``): ``H_CT``,
       the map of target-image pixels into the current image when the zoom
       changes; the plan then uses the mapped target, and the stored 3-D
-      points are re-expressed (``steps.follow_zoom``).
+      points are re-expressed (``steps.follow_zoom``). ``fiducials_seen``
+      (optional, 1): whether ``H_CT`` was measured at the last frame
+      (``TargetTransfer``); after a move of the head no plan is made until
+      it is (``Outcome.GOAL_LOST`` if it is not in time).
     - ``arms_clearance`` (optional, 1): how near the arms are to each
       other (m, ``control.arm_clearance.ArmClearance``); a turn or a push
       that brings them nearer than ``arm_clearance.STOP`` ends there.
@@ -147,6 +151,7 @@ class PushSupervisor(LeafSystem):
             ("tool_velocity_left", 2),
             ("tool_velocity_right", 2),
             ("target_transfer", 9),
+            ("fiducials_seen", 1),
             ("arms_clearance", 1),
         ):
             self._in[name] = self.DeclareVectorInputPort(name, size)
@@ -302,6 +307,7 @@ class PushSupervisor(LeafSystem):
             ),
             box_size=self._models.box_size,
             transfer=self._transfer(context),
+            transfer_fresh=self._transfer_fresh(context),
             markers_seen=tuple(
                 bool(self._eval(context, f"{a}_marker_seen")[0] > 0.5)
                 for a in arms
@@ -309,6 +315,12 @@ class PushSupervisor(LeafSystem):
             bases=self._bases(context, p_ClT),
             clearance=self._clearance(context),
         )
+
+    def _transfer_fresh(self, context) -> bool:
+        """Whether ``H_CT`` is the last frame's measurement (True when
+        ``fiducials_seen`` is not connected)."""
+        port = self._in["fiducials_seen"]
+        return not port.HasValue(context) or port.Eval(context)[0] > 0.5
 
     def _clearance(self, context) -> float:
         """The arms' clearance if ``arms_clearance`` is connected, else

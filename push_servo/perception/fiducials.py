@@ -132,6 +132,7 @@ class TargetTransfer(LeafSystem):
         - image
         output_ports:
         - H_CT
+        - fiducials_seen
 
     With ``pixels=True`` the fiducials come as pixels instead of an image
     (the projected features, ``perception.mode: projected``): the input
@@ -140,8 +141,10 @@ class TargetTransfer(LeafSystem):
 
     ``H_CT`` is the row-major 3x3 homography (9) mapping a target-image
     pixel to the current image; the identity until the fiducials are seen,
-    and the last measurement while they are hidden. Updated once per frame
-    (``period``, ``offset``), like the feature systems; the one fit for
+    and the last measurement while they are hidden. ``fiducials_seen``
+    (1) is 1 when the last update measured it, 0 when it holds an older
+    one (after a move of the head that is the old view's). Updated once
+    per frame (``period``, ``offset``), like the feature systems; the fit for
     both inputs is :func:`transfer_homography`, on the fiducials' mean over
     the frames they have stood still (``perception.still_mean``). Four
     fiducials fix a general homography exactly, so their pixel noise goes
@@ -174,7 +177,9 @@ class TargetTransfer(LeafSystem):
         # and how many (0: none yet).
         n = len(self._target)
         self._mean = self.DeclareDiscreteState(np.zeros(2 * n + 1))
+        self._seen = self.DeclareDiscreteState(1)
         self.DeclareStateOutputPort("H_CT", self._H)
+        self.DeclareStateOutputPort("fiducials_seen", self._seen)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=offset, update=self._update
         )
@@ -189,6 +194,9 @@ class TargetTransfer(LeafSystem):
 
     def _update(self, context, discrete_state) -> EventStatus:
         current = self._current(context)
+        discrete_state.get_mutable_vector(self._seen).SetFromVector(
+            [float(current is not None)]
+        )
         if current is not None:
             memory = context.get_discrete_state(self._mean).get_value()
             mean, count = still_mean(

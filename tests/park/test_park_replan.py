@@ -202,6 +202,35 @@ def test_a_camera_move_with_fiducials_backs_off_and_plans_again():
     assert not state.replan
 
 
+def test_a_camera_move_with_the_fiducials_unseen_ends_goal_lost():
+    """The head moved and a fiducial left the view (wide seed 1007): the
+    transfer is the old view's, so no plan is made from it; the arms hold
+    after backing off, and the episode ends "goal lost" once the features
+    timeout has passed. Measured in the new view, the same retreat plans
+    again (the test above)."""
+    bench = Bench()
+    state = into_push(bench)
+    moved = moved_bench()
+    t = state.t_last + bench.setup.period
+    markers = bench.tracked_markers_W(state=state, t=t)
+    frame = moved.frame(t=t, pose=START, plan=state.plan, markers_W=markers)
+    stale = dict(transfer=np.eye(3), transfer_fresh=False)
+    after = advance(dc.replace(frame, **stale), state, moved.setup)
+    assert after.phase == Phase.RETREAT and after.goal_stale
+    timeout = moved.setup.config.features_lost_timeout
+    state, visited = step_until(
+        moved,
+        after,
+        lambda s: s.phase in (Phase.LIFT, Phase.ABOVE, Phase.FAILED),
+        t_max=t + 3.0 * timeout,
+        **stale,
+    )
+    assert visited == [Phase.RETREAT, Phase.WAIT, Phase.FAILED]
+    assert state.outcome == Outcome.GOAL_LOST
+    waited = state.t_last - t
+    assert timeout < waited < timeout + 3.0  # the retreat, then the wait
+
+
 def test_a_camera_move_while_an_arm_hides_the_box_is_seen():
     """In ABOVE an arm hides the box (in both images) as the head moves:
     the markers alone show the jump (wide seed 1005 drove its arms at the

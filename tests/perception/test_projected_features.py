@@ -409,12 +409,14 @@ def test_target_transfer_on_pixels_holds_when_unseen():
         H, transfer_homography(target=target, current=current), atol=1e-12
     )
     np.testing.assert_allclose(H[0, 0], 1.1)
+    assert dut.GetOutputPort("fiducials_seen").Eval(context)[0] == 1.0
     dut.GetInputPort("fiducials").FixValue(context, np.zeros(8))
     dut.GetInputPort("fiducials_valid").FixValue(context, [0.0])
     _update(dut, context)
     np.testing.assert_array_equal(
         dut.GetOutputPort("H_CT").Eval(context).reshape(3, 3), H
     )
+    assert dut.GetOutputPort("fiducials_seen").Eval(context)[0] == 0.0
 
 
 @pytest.mark.parametrize("fiducials", [False, True])

@@ -58,17 +58,39 @@ def _smallest_eigenvalue_3(A):
 
 
 @numba.njit(cache=True)
+def _mat_vec(A, x):
+    """A @ x."""
+    rows, cols = A.shape
+    y = np.empty(rows)
+    for r in range(rows):
+        s = 0.0
+        for c in range(cols):
+            s += A[r, c] * x[c]
+        y[r] = s
+    return y
+
+
+@numba.njit(cache=True)
+def _mat_mat(A, B):
+    """A @ B."""
+    rows, inner = A.shape
+    cols = B.shape[1]
+    C = np.empty((rows, cols))
+    for r in range(rows):
+        for c in range(cols):
+            s = 0.0
+            for k in range(inner):
+                s += A[r, k] * B[k, c]
+            C[r, c] = s
+    return C
+
+
+@numba.njit(cache=True)
 def damped_inverse(J, threshold, max_damping):
     """J^# = J^T (J J^T + lambda^2 I)^-1 of an m x n J (m = 2 or 3, m <=
     n), n x m; ``adaptive_law.damped_inverse``."""
-    m, n = J.shape
-    A = np.empty((m, m))
-    for r in range(m):
-        for col in range(m):
-            x = 0.0
-            for k in range(n):
-                x += J[r, k] * J[col, k]
-            A[r, col] = x
+    m = J.shape[0]
+    A = _mat_mat(J, J.T)
     threshold2 = threshold * threshold
     inverse = np.empty((m, m))
     if m == 3:
@@ -109,57 +131,14 @@ def damped_inverse(J, threshold, max_damping):
         inverse[1, 1] = a / det
     else:
         raise ValueError("the kernel's damped_inverse takes 2 or 3 rows")
-    out = np.empty((n, m))
-    for r in range(n):
-        for col in range(m):
-            x = 0.0
-            for k in range(m):
-                x += J[k, r] * inverse[k, col]
-            out[r, col] = x
-    return out
+    return _mat_mat(J.T, inverse)
 
 
 @numba.njit(cache=True)
 def damped_pseudo_inverse(J, threshold, max_damping):
     """(J^#, I - J^# J); ``adaptive_law.damped_pseudo_inverse``."""
-    m, n = J.shape
     J_pinv = damped_inverse(J, threshold, max_damping)
-    N = np.empty((n, n))
-    for r in range(n):
-        for c in range(n):
-            x = 0.0
-            for k in range(m):
-                x += J_pinv[r, k] * J[k, c]
-            N[r, c] = (1.0 if r == c else 0.0) - x
-    return J_pinv, N
-
-
-@numba.njit(cache=True)
-def _mat_vec(A, x):
-    """A @ x."""
-    rows, cols = A.shape
-    y = np.empty(rows)
-    for r in range(rows):
-        s = 0.0
-        for c in range(cols):
-            s += A[r, c] * x[c]
-        y[r] = s
-    return y
-
-
-@numba.njit(cache=True)
-def _mat_mat(A, B):
-    """A @ B."""
-    rows, inner = A.shape
-    cols = B.shape[1]
-    C = np.empty((rows, cols))
-    for r in range(rows):
-        for c in range(cols):
-            s = 0.0
-            for k in range(inner):
-                s += A[r, k] * B[k, c]
-            C[r, c] = s
-    return C
+    return J_pinv, np.eye(J.shape[1]) - _mat_mat(J_pinv, J)
 
 
 @numba.njit(cache=True)

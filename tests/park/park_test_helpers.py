@@ -214,6 +214,18 @@ def moved_bench(*, turn_deg=6.0, shift=(0.0, 0.03, 0.0)) -> Bench:
     return Bench(scenario=scenario)
 
 
+def camera_move_in_push(bench):
+    """The default episode's first PUSH, then the next frame from the head
+    of ``moved_bench`` (the markers where the arms track): (the state
+    before, the moved bench, that frame)."""
+    state = into_push(bench)
+    moved = moved_bench()
+    t = state.t_last + bench.setup.period
+    markers = bench.tracked_markers_W(state=state, t=t)
+    frame = moved.frame(t=t, pose=START, plan=state.plan, markers_W=markers)
+    return state, moved, frame
+
+
 def camera_move_in_above(bench, *, at):
     """The default episode's ABOVE at ``at`` s, then a frame from the head
     of ``moved_bench`` (fiducials carry the goal): (the state before, the

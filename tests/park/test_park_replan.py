@@ -11,6 +11,7 @@ from park_test_helpers import (
     START,
     Bench,
     camera_move_in_above,
+    camera_move_in_push,
     into_push,
     moved_bench,
     step_frame,
@@ -154,15 +155,7 @@ def test_the_box_in_the_left_image_is_enough_to_push():
 
 def test_a_camera_move_without_fiducials_ends_camera_moved():
     bench = Bench()
-    state = into_push(bench)
-    moved = moved_bench()
-    t = state.t_last + bench.setup.period
-    frame = moved.frame(
-        t=t,
-        pose=START,
-        plan=state.plan,
-        markers_W=bench.tracked_markers_W(state=state, t=t),
-    )
+    state, _, frame = camera_move_in_push(bench)
     assert camera_jumped(
         corners_then=np.vstack([state.seen_corners, state.seen_markers]),
         corners_now=np.vstack([frame.corners_left, frame.markers]),
@@ -178,12 +171,8 @@ def test_a_camera_move_without_fiducials_ends_camera_moved():
 
 
 def test_a_camera_move_with_fiducials_backs_off_and_plans_again():
-    bench = Bench()
-    state = into_push(bench)
-    moved = moved_bench()
-    t = state.t_last + bench.setup.period
-    markers = bench.tracked_markers_W(state=state, t=t)
-    frame = moved.frame(t=t, pose=START, plan=state.plan, markers_W=markers)
+    state, moved, frame = camera_move_in_push(Bench())
+    t = frame.t
     # A transfer (fiducials seen) that is no zoom: the jump is a move.
     after = advance(dc.replace(frame, transfer=np.eye(3)), state, moved.setup)
     assert after.phase == Phase.RETREAT and after.replan
@@ -208,12 +197,8 @@ def test_a_camera_move_with_the_fiducials_unseen_ends_goal_lost():
     after backing off, and the episode ends "goal lost" once the features
     timeout has passed. Measured in the new view, the same retreat plans
     again (the test above)."""
-    bench = Bench()
-    state = into_push(bench)
-    moved = moved_bench()
-    t = state.t_last + bench.setup.period
-    markers = bench.tracked_markers_W(state=state, t=t)
-    frame = moved.frame(t=t, pose=START, plan=state.plan, markers_W=markers)
+    state, moved, frame = camera_move_in_push(Bench())
+    t = frame.t
     stale = dict(transfer=np.eye(3), transfer_fresh=False)
     after = advance(dc.replace(frame, **stale), state, moved.setup)
     assert after.phase == Phase.RETREAT and after.goal_stale

@@ -26,7 +26,10 @@ import numpy as np
 
 from push_servo.park.frame import Frame
 from push_servo.park.goal_position import at_goal_position
-from push_servo.park.in_view import home_markers_in_view
+from push_servo.park.in_view import (
+    home_markers_in_target,
+    home_markers_in_view,
+)
 from push_servo.park.motion import (
     behind_contact,
     segments_done,
@@ -148,9 +151,8 @@ def wait_step(
         return state, Phase.DONE
     if not np.all(np.isfinite(state.home_markers)):
         # The first plan: the arms at home (``home_markers_in_view``).
-        T = np.eye(3) if frame.transfer is None else frame.transfer
-        state.home_markers = apply_homography(
-            H=np.linalg.inv(T), p=np.asarray(frame.markers, float)
+        state.home_markers = home_markers_in_target(
+            markers=frame.markers, transfer=frame.transfer
         )
     plane = still_plane(rig=models.rig, frame=frame, state=state)
     up = up_of(frame, plane, setup)

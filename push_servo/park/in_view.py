@@ -19,3 +19,14 @@ def home_markers_in_view(*, state: SupervisorState, transfer) -> np.ndarray:
     if transfer is None:
         return markers
     return apply_homography(H=transfer, p=markers)
+
+
+def home_markers_in_target(*, markers, transfer) -> np.ndarray:
+    """The markers ``(2, 2)`` seen in the current image, as
+    ``home_markers`` keeps them: in the target image (through the inverse
+    of the target transfer ``H_CT``; the inverse of
+    ``home_markers_in_view``)."""
+    markers = np.asarray(markers, float).reshape(2, 2)
+    if transfer is None:
+        return markers
+    return apply_homography(H=np.linalg.inv(transfer), p=markers)

@@ -436,12 +436,7 @@ class StereoVisualSpace(LeafSystem):
                 window[slot] = np.concatenate([p_WT, p_ClT])
                 slot = (slot + 1) % self._window_length
                 count = min(count + 1, self._window_length)
-                discrete_state.get_mutable_vector(
-                    self._window_index
-                ).SetFromVector(window.reshape(-1))
-                discrete_state.get_mutable_vector(
-                    self._count_index
-                ).SetFromVector([count, slot])
+                self._store_window(discrete_state, window, count, slot)
         stored = window[:count]
         estimate = estimate_R_ClW(
             p_WQ=stored[:, :3],
@@ -455,18 +450,12 @@ class StereoVisualSpace(LeafSystem):
         ):
             # Pairs from two head poses: start the window again.
             keep = min(count, self._keep_on_reset)
-            newest = [
-                window[(slot - keep + i) % self._window_length].copy()
-                for i in range(keep)
-            ]
+            rows = (slot - keep + np.arange(keep)) % self._window_length
+            newest = window[rows]
             window[:] = 0.0
-            for i, row in enumerate(newest):
-                window[i] = row
-            discrete_state.get_mutable_vector(self._window_index).SetFromVector(
-                window.reshape(-1)
-            )
-            discrete_state.get_mutable_vector(self._count_index).SetFromVector(
-                [keep, keep % self._window_length]
+            window[:keep] = newest
+            self._store_window(
+                discrete_state, window, keep, keep % self._window_length
             )
         elif estimate is not None:
             discrete_state.get_mutable_vector(self._R_index).SetFromVector(
@@ -478,6 +467,14 @@ class StereoVisualSpace(LeafSystem):
             discrete_state.get_mutable_vector(
                 self._residual_index
             ).SetFromVector([estimate.residual_rms])
+
+    def _store_window(self, discrete_state, window, count, slot):
+        discrete_state.get_mutable_vector(self._window_index).SetFromVector(
+            window.reshape(-1)
+        )
+        discrete_state.get_mutable_vector(self._count_index).SetFromVector(
+            [count, slot]
+        )
 
     # ----- accessors -------------------------------------------------------
 

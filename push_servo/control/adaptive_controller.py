@@ -227,6 +227,29 @@ class AdaptiveVisualTorqueController(LeafSystem):
             period_sec=self._period, offset_sec=0.0, update=self._update
         )
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self._load_kernels(theta_hat=theta_hat_initial)
+
+    def _load_kernels(self, *, theta_hat: np.ndarray) -> None:
+        """Runs the law once at the plant's default posture, so that the
+        compiled kernels (``newton_euler_kernel``, ``adaptive_law_kernel``)
+        are loaded from Numba's cache, or compiled, here at build (0.3-0.8
+        s once per process) and not inside the first simulated ticks."""
+        q = self._plant.GetPositions(self._context, self._instance)
+        zero = np.zeros(self._n)
+        self._torque(
+            q=q, v=zero, qdot_r=zero, qddot_r=zero, theta_hat=theta_hat
+        )
+        J, J_w, R_WF = self._kinematics(q)
+        redundant_joint_reference(
+            J=J,
+            J_w=J_w,
+            R_WF=R_WF,
+            q=q,
+            q_nominal=q,
+            v_task=np.zeros(3),
+            gains=self._gains,
+            z_des_W=self._z_des_W,
+        )
 
     # -- accessors ---------------------------------------------------------
 

@@ -16,7 +16,8 @@ homography ``H_IO``: no calibration.
 - ``heading_error``: P1's ``phi_bar`` (eq. 6) of the current corners
   against the target corners.
 - ``couple_contacts``: for a sense, the faces and points: the box axis
-  most nearly along the image line between the two arms' markers gives
+  most nearly along the line between the two arms' markers (taken onto
+  the top face's plane) gives
   the two faces, each arm pushes the face whose outward normal looks
   towards it, and the point on each face is chosen so that both pushes
   turn the box the same way (the torque of an inward push at face
@@ -41,7 +42,6 @@ import numpy as np
 from push_servo.pushing.polar_state import (
     apply_homography,
     canonical_corners,
-    object_frame_in_image,
     polar_state_from_corners,
 )
 
@@ -181,8 +181,9 @@ def couple_contacts(
         sense: +1 or -1 (object-frame counter-clockwise positive).
         corner_margin: distance (m) of the end point from the face's end.
         min_alignment: the smallest |cos| between the chosen box axis and
-            the marker line in the image; below it (the box turned ~45 deg
-            to the arms) no pair of faces looks at the two arms: None.
+            the marker line (on the top face's plane); below it (the box
+            turned ~45 deg to the arms) no pair of faces looks at the two
+            arms: None.
 
     Returns:
         ``CoupleContacts`` or None.
@@ -190,25 +191,26 @@ def couple_contacts(
     if sense not in (1, -1):
         return None
     p_arms = np.asarray(p_arms, float)
-    line = p_arms[0] - p_arms[1]
+    # The markers taken onto the top face's plane (metric, through H_IO):
+    # they stand above it, at one height, so the line between them keeps
+    # its direction there, while in the image an oblique head's
+    # foreshortening bends the angles (wide seed 1016, 32 deg above the
+    # table: the image chose the faces across the arms' line, and the
+    # arms crossed on their way to them).
+    H_OI = np.linalg.inv(H_IO)
+    markers_obj = apply_homography(H=H_OI, p=p_arms)
+    line = markers_obj[0] - markers_obj[1]
     line /= np.linalg.norm(line)
     half = 0.5 * np.asarray(size, float)
-    best = None
-    for k, axis in enumerate(np.eye(2)):
-        _, e_img = object_frame_in_image(H_IO=H_IO, y_obj=axis)
-        cos = float(e_img @ line)
-        if best is None or abs(cos) > abs(best[1]):
-            best = (k, cos)
-    k, cos = best
+    k = int(np.argmax(np.abs(line)))
+    cos = float(line[k])
     if abs(cos) < min_alignment:
         return None
     axis = np.eye(2)[k]
     # Outward normals: the first arm's face looks along +line.
     normals = [math.copysign(1.0, cos) * axis, -math.copysign(1.0, cos) * axis]
     # Towards the arms, in object coordinates.
-    mid = np.mean(p_arms, axis=0)
-    H_OI = np.linalg.inv(H_IO)
-    arms_obj = apply_homography(H=H_OI, p=mid[None, :])[0]
+    arms_obj = markers_obj.mean(axis=0)
     reach = half[k]  # distance of the face from the centre
     along = half[1 - k]  # half-length of the face
     points, inward = [], []

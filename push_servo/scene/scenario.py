@@ -242,6 +242,14 @@ class ParkConfig:
     # Below this image range (px) the law turns the box to the goal heading
     # (PolarGains.terminal_rho); 0 is P1's law throughout.
     terminal_rho_px: float = 10.0
+    # The fraction of P1 eq. (43)'s turn bound |omega| <= v / r that the
+    # law and the planner's rollout use (PolarGains.turn_bound). At the
+    # bound the inner pusher stands still and the box should pivot on it;
+    # it turned 0.56-0.90 of the commanded curvature instead (one-second
+    # windows of wide seeds 1019 and 1011, whose pushes ran at the bound
+    # and ended 2-3 cm beside their goals, the rollout having predicted
+    # them parked).
+    turn_bound: float = 0.7
     # P1 eq. (65) contact tracking. Off by default: with frictional contacts
     # that do not slip, the term drags the box sideways instead of sliding
     # the tool along the face (measured: ~15 deg of sideways drift).

@@ -15,7 +15,11 @@ from push_servo.pushing.box_rotation import (
     turn_to_zero,
     turned_corners,
 )
-from push_servo.pushing.polar_state import apply_homography, canonical_corners
+from push_servo.pushing.polar_state import (
+    apply_homography,
+    canonical_corners,
+    object_frame_in_image,
+)
 
 SIZE = (0.40, 0.30)
 # A projective view of the table plane (metres -> pixels, v down), not
@@ -225,3 +229,63 @@ def test_the_image_heading_is_no_measure_of_a_turn_in_an_oblique_view():
         corners=after, target_corners=target, size=SIZE
     ) - heading_error(corners=before, target_corners=target, size=SIZE)
     assert abs(abs(math.degrees(change)) - 36.0) > 3.0
+
+
+def _view_from(*, elevation_deg, azimuth_deg):
+    """The table's image (metres -> pixels) from a camera 2.4 m from the
+    point (0.5, 0) of the table, ``elevation_deg`` above it, at
+    ``azimuth_deg`` about the vertical (0: on the +x side), f = 1100 px."""
+    elevation = math.radians(elevation_deg)
+    azimuth = math.radians(azimuth_deg)
+    back = np.array([math.cos(azimuth), math.sin(azimuth)])
+    z = -np.array([*(math.cos(elevation) * back), math.sin(elevation)])
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    R_CW = np.vstack([x, np.cross(z, x), z])
+    p_WC = np.array([0.5, 0.0, 0.0]) - 2.4 * z
+    K = np.array([[1100.0, 0, 320.0], [0, 1100.0, 240.0], [0, 0, 1.0]])
+    return K @ np.column_stack([R_CW[:, 0], R_CW[:, 1], -R_CW @ p_WC])
+
+
+@pytest.mark.parametrize("yaw_deg", [30.0, 40.0, 120.0, 130.0])
+def test_the_couple_takes_the_faces_along_the_arms_line_in_any_view(yaw_deg):
+    """The faces of the couple are those across the box axis most nearly
+    along the line between the arms' markers on the table (metric),
+    however oblique the view: from 32 deg above the table at -53 deg of
+    azimuth (wide seed 1016's head) the image angles pick the other axis
+    at these headings (checked here), which sent the arms across each
+    other's path."""
+    H_IW = _view_from(elevation_deg=32.0, azimuth_deg=-53.0)
+    yaw = math.radians(yaw_deg)
+    H_IO, _ = _corners(H_IW, (0.5, 0.0, yaw))
+    arms_W = np.array([[0.2, 0.3], [0.2, -0.3]])  # a line along y_W
+    p_arms = apply_homography(H=H_IW, p=arms_W)
+    # The box axis nearest the arms' line on the table, and in the image.
+    axes_W = np.array([[math.cos(yaw), math.sin(yaw)]])
+    axes_W = np.vstack([axes_W, [-math.sin(yaw), math.cos(yaw)]])
+    line_W = (arms_W[0] - arms_W[1]) / 0.6
+    metric = int(np.argmax(np.abs(axes_W @ line_W)))
+    line = (p_arms[0] - p_arms[1]) / np.linalg.norm(p_arms[0] - p_arms[1])
+    image = int(
+        np.argmax(
+            [
+                abs(object_frame_in_image(H_IO=H_IO, y_obj=a)[1] @ line)
+                for a in np.eye(2)
+            ]
+        )
+    )
+    assert image != metric
+    for sense in (1, -1):
+        dut = couple_contacts(
+            H_IO=H_IO,
+            size=SIZE,
+            p_arms=p_arms,
+            sense=sense,
+            corner_margin=0.04,
+        )
+        assert dut is not None
+        # Both pushes along the metric axis, each arm's face towards it.
+        for k in range(2):
+            assert abs(dut.inward[k][metric]) == pytest.approx(1.0)
+            n_W = -dut.inward[k] @ axes_W
+            assert n_W @ (arms_W[k] - [0.5, 0.0]) > 0.0

@@ -39,6 +39,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from push_servo.scene.builder import AddArm, X_WBase
@@ -117,13 +118,63 @@ class CellArms:
         """The least signed distance (m) between the one arm's links and
         tool and the other's, at the joint positions ``q`` (one per arm, in
         the order of ``names``); FAR when none is nearer."""
+        return self.clearance_and_closing(q=q, v=None)[0]
+
+    def clearance_and_closing(
+        self, *, q: Sequence[np.ndarray], v: Sequence[np.ndarray] | None
+    ) -> tuple[float, np.ndarray]:
+        """``clearance`` and each arm's share of the speed (m/s) at which
+        it shrinks, at joint velocities ``v``: for the closest pair, the
+        speed of the arm's witness point towards the other's along the
+        pair's normal (positive: closing in), so that the clearance's
+        rate is minus their sum. Zeros when no pair is within FAR or
+        ``v`` is None."""
         for arm, q_arm in zip(self._arms, q, strict=True):
             self._plant.SetPositions(self._plant_context, arm.iiwa, q_arm)
         query = self._scene_graph.get_query_output_port().Eval(self._sg_context)
         pairs = query.ComputeSignedDistancePairwiseClosestPoints(
             max_distance=FAR
         )
-        return min((p.distance for p in pairs), default=FAR)
+        closing = np.zeros(2)
+        if not pairs:
+            return FAR, closing
+        pair = min(pairs, key=lambda p: p.distance)
+        if v is None:
+            return pair.distance, closing
+        # nhat_BA_W points from B's witness point to A's: A closes in
+        # moving along -nhat, B along +nhat.
+        for geometry, p_GC, sign in (
+            (pair.id_A, pair.p_ACa, -1.0),
+            (pair.id_B, pair.p_BCb, 1.0),
+        ):
+            k, speed = self._witness_speed(
+                query=query, geometry=geometry, p_GC=p_GC, v=v
+            )
+            closing[k] = sign * float(pair.nhat_BA_W @ speed)
+        return pair.distance, closing
+
+    def _witness_speed(self, *, query, geometry, p_GC, v):
+        """(arm index, world velocity) of the point ``p_GC`` of a collision
+        geometry (its own frame) at joint velocities ``v``."""
+        inspector = query.inspector()
+        plant, context = self._plant, self._plant_context
+        body = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry))
+        p_BC = inspector.GetPoseInFrame(geometry) @ np.asarray(p_GC)
+        W = plant.world_frame()
+        J = plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kV, body.body_frame(), p_BC, W, W
+        )
+        k = next(
+            i
+            for i, arm in enumerate(self._arms)
+            if body.model_instance() in (arm.iiwa, arm.tool)
+        )
+        columns = [
+            plant.get_joint(j).velocity_start()
+            for j in plant.GetJointIndices(self._arms[k].iiwa)
+            if plant.get_joint(j).num_velocities() == 1
+        ]
+        return k, J[:, columns] @ np.asarray(v[k], float)
 
 
 class ArmClearance(LeafSystem):
@@ -137,10 +188,13 @@ class ArmClearance(LeafSystem):
         - <arm>_state
         output_ports:
         - clearance
+        - closing
 
     ``<arm>_state`` (14): each arm's (q, v); ``clearance`` (1, m): the
-    least signed distance between the arms (``CellArms.clearance``), held
-    between updates (one periodic update, ``period`` and ``offset``).
+    least signed distance between the arms (``CellArms.clearance``);
+    ``closing`` (2, m/s): each arm's share of the speed at which it
+    shrinks (``CellArms.clearance_and_closing``). Both held between
+    updates (one periodic update, ``period`` and ``offset``).
     """
 
     def __init__(
@@ -158,7 +212,9 @@ class ArmClearance(LeafSystem):
             for name in self._cell.names
         ]
         self._index = self.DeclareDiscreteState([FAR])
+        self._closing = self.DeclareDiscreteState(2)
         self.DeclareStateOutputPort("clearance", self._index)
+        self.DeclareStateOutputPort("closing", self._closing)
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=period, offset_sec=offset, update=self._update
         )
@@ -169,5 +225,9 @@ class ArmClearance(LeafSystem):
         return self._cell
 
     def _update(self, context, discrete_state):
-        q = [port.Eval(context)[:7] for port in self._inputs]
-        discrete_state.set_value(self._index, [self._cell.clearance(q=q)])
+        x = [port.Eval(context) for port in self._inputs]
+        clearance, closing = self._cell.clearance_and_closing(
+            q=[x_arm[:7] for x_arm in x], v=[x_arm[7:] for x_arm in x]
+        )
+        discrete_state.set_value(self._index, [clearance])
+        discrete_state.set_value(self._closing, closing)

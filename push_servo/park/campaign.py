@@ -219,5 +219,6 @@ _SUPERVISOR_FAILURES = {
         Outcome.PUSH_OVERDUE,
         Outcome.ARMS_TOO_NEAR,
         Outcome.GOAL_LOST,
+        Outcome.ARMS_BLOCKED,
     )
 }

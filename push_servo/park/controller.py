@@ -425,11 +425,16 @@ def BuildParkController(
             )
         )
         builder.Connect(
-            clearance.get_output_port(), lean.GetInputPort("clearance")
+            clearance.GetOutputPort("clearance"),
+            lean.GetInputPort("clearance"),
         )
         builder.Connect(
-            clearance.get_output_port(),
+            clearance.GetOutputPort("clearance"),
             supervisor.GetInputPort("arms_clearance"),
+        )
+        builder.Connect(
+            clearance.GetOutputPort("closing"),
+            supervisor.GetInputPort("arms_closing"),
         )
     for arm in nominal.arms:
         n = arm.name

@@ -26,7 +26,9 @@ class Frame:
     arm's base as its servo estimates it (``park.reach.ArmBase``), None
     when the supervisor is not given them (then no reach test).
     ``clearance``: how near the arms are to each other (m,
-    ``control.arm_clearance``; inf when not given). ``transfer_fresh``:
+    ``control.arm_clearance``; inf when not given); ``closing``: each
+    arm's share of the speed at which it shrinks (m/s; zeros when not
+    given). ``transfer_fresh``:
     whether ``transfer`` was measured at the last frame (the fiducials
     seen), not held from an older one.
     """
@@ -48,6 +50,7 @@ class Frame:
     bases: tuple | None = None
     clearance: float = math.inf
     transfer_fresh: bool = True
+    closing: tuple[float, float] = (0.0, 0.0)
 
     @property
     def arms_too_near(self) -> bool:

@@ -99,6 +99,7 @@ class Outcome(enum.IntEnum):
     REFUSED_AT_GOAL_NOW = 10
     ARMS_TOO_NEAR = 11
     GOAL_LOST = 12
+    ARMS_BLOCKED = 13
 
 
 OUTCOME_TEXT = {
@@ -133,6 +134,9 @@ OUTCOME_TEXT = {
     ),
     Outcome.GOAL_LOST: (
         "goal lost: the fiducials not seen since the camera moved"
+    ),
+    Outcome.ARMS_BLOCKED: (
+        "arms blocked: both arms held before they met on their way"
     ),
 }
 """One line per outcome, for reports."""
@@ -226,7 +230,9 @@ class SupervisorState:
     the arms stood at the first plan (their home), in the target image
     (``in_view.home_markers_in_view``); ``replan`` once the retreat after one
     (or out of the box's view) must plan again; ``regaining`` while the
-    arms go back to where the box was seen from (``park.view``).
+    arms go back to where the box was seen from (``park.view``);
+    ``giving_way``: the arm whose segment waits for the other's to end, as
+    it closed in on it (``park.give_way``; -1: none).
 
     The still box (``park.still_box``): ``still_left`` and
     ``still_right``, the mean of the box's corners in each image over the
@@ -306,6 +312,7 @@ class SupervisorState:
     home_markers: np.ndarray = _vector((2, 2))
     replan: bool = _scalar(bool, False)
     regaining: bool = _scalar(bool, False)
+    giving_way: int = _scalar(int, -1)
     arms: tuple[ArmState, ...] = dc.field(default=(), metadata={"kind": "arms"})
 
     def copy(self) -> "SupervisorState":

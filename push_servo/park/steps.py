@@ -10,7 +10,8 @@ answers a move of the camera (``park.camera_move``; no plan until the
 goal is measured in the new view), backs the arms out
 of the view of a box they hide (``park.view``), lets the approach
 go on from where the box was last seen while an arm hides it
-(``box_as_last_seen``), and calls the step
+(``box_as_last_seen``), lets an arm that closes in on the other wait on
+the way between contacts (``park.give_way``), and calls the step
 of the current phase from ``STEPS``. Every hand-over
 is checked against ``phases.TRANSITIONS``.
 """
@@ -29,6 +30,7 @@ from push_servo.park.approach import (
 from push_servo.park.camera_move import follow_camera_move
 from push_servo.park.edge_guard import keep_in_view
 from push_servo.park.frame import Frame
+from push_servo.park.give_way import give_way
 from push_servo.park.phases import (
     MOVES,
     TERMINAL,
@@ -172,10 +174,15 @@ def advance(
         track_still_box(seen, state)
         refit_plane(seen, state, rig=setup.models.rig)
         keep_in_view(seen, state, setup)
+        blocked = give_way(frame, state, setup)
+        if blocked is not None:
+            return dc.replace(state, phase=blocked)
         state, phase = STEPS[phase](frame, state, setup)
         if phase != state.phase and phase not in TRANSITIONS[state.phase]:
             raise RuntimeError(
                 f"the {state.phase.name} step handed over to {phase.name}, "
                 "which phases.TRANSITIONS does not allow"
             )
+    if phase != state.phase:
+        state.giving_way = -1  # New segments: each arm may give way again.
     return dc.replace(state, phase=phase)

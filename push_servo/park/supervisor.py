@@ -67,6 +67,7 @@ class PushSupervisor(LeafSystem):
         - target_transfer (optional)
         - fiducials_seen (optional)
         - arms_clearance (optional)
+        - arms_closing (optional)
         output_ports:
         - plan
         - prediction
@@ -102,6 +103,9 @@ class PushSupervisor(LeafSystem):
     - ``arms_clearance`` (optional, 1): how near the arms are to each
       other (m, ``control.arm_clearance.ArmClearance``); a turn or a push
       that brings them nearer than ``arm_clearance.STOP`` ends there.
+      ``arms_closing`` (optional, 2): each arm's share of the speed at
+      which it shrinks (m/s); on the way between contacts the arm that
+      closes in gives way (``park.give_way``).
     - ``plan``: the current ``PushPlan`` (``pushing.plan``);
       ``prediction``: the planner's rollout verdict; ``target_corners``:
       the goal in the current image; ``phase``: a ``Phase``; ``outcome``:
@@ -153,6 +157,7 @@ class PushSupervisor(LeafSystem):
             ("target_transfer", 9),
             ("fiducials_seen", 1),
             ("arms_clearance", 1),
+            ("arms_closing", 2),
         ):
             self._in[name] = self.DeclareVectorInputPort(name, size)
 
@@ -314,6 +319,7 @@ class PushSupervisor(LeafSystem):
             ),
             bases=self._bases(context, p_ClT),
             clearance=self._clearance(context),
+            closing=self._closing(context),
         )
 
     def _transfer_fresh(self, context) -> bool:
@@ -329,6 +335,15 @@ class PushSupervisor(LeafSystem):
         if not port.HasValue(context):
             return math.inf
         return float(port.Eval(context)[0])
+
+    def _closing(self, context) -> tuple[float, float]:
+        """Each arm's share of the clearance's closing speed if
+        ``arms_closing`` is connected, else zeros."""
+        port = self._in["arms_closing"]
+        if not port.HasValue(context):
+            return (0.0, 0.0)
+        closing = port.Eval(context)
+        return (float(closing[0]), float(closing[1]))
 
     def _bases(self, context, p_ClT) -> tuple | None:
         """Each arm's estimated base (``reach.arm_base``) from its marker's

@@ -102,7 +102,7 @@ def test_the_clearance_system(cell):
                 context, np.concatenate([q_arm, np.zeros(7)])
             )
         dut.ExecuteInitializationEvents(context)
-        c = dut.get_output_port().Eval(context)[0]
+        c = dut.GetOutputPort("clearance").Eval(context)[0]
         assert c == cell.clearance(q=q)
         assert (c < ACTIVE) if near else (c > 0.3)
 
@@ -157,8 +157,47 @@ def test_the_park_controller_connects_the_clearance():
     lean = built.controller.GetSubsystemByName("tool_lean")
     context = built.diagram.CreateDefaultContext()
     built.diagram.ExecuteInitializationEvents(context)
-    c = system.get_output_port().Eval(system.GetMyContextFromRoot(context))
+    c = system.GetOutputPort("clearance").Eval(
+        system.GetMyContextFromRoot(context)
+    )
     assert c[0] == system.cell.clearance(q=HOME)
     assert lean.GetInputPort("clearance").HasValue(
         lean.GetMyContextFromRoot(context)
+    )
+
+
+@pytest.mark.parametrize("pose", ["inward 0.3", "inward 0.45"])
+def test_the_closing_shares_are_the_clearance_rate(cell, pose):
+    """Each arm's share of the closing speed, summed, is minus the
+    clearance's rate (finite differences of ``clearance``), and each share
+    is that arm's alone: moving only one arm, the other's share is 0."""
+    q = {"inward 0.3": _inward(0.3), "inward 0.45": _inward(0.45)}[pose]
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(3):
+        v = [rng.uniform(-0.5, 0.5, 7) for _ in range(2)]
+        c, closing = cell.clearance_and_closing(q=q, v=v)
+        stepped = [qi + h * vi for qi, vi in zip(q, v, strict=True)]
+        c_next = cell.clearance(q=stepped)
+        assert -closing.sum() == pytest.approx((c_next - c) / h, abs=1e-4)
+        assert np.abs(closing).max() > 1e-3
+        for k in range(2):
+            only = [v[i] if i == k else np.zeros(7) for i in range(2)]
+            _, alone = cell.clearance_and_closing(q=q, v=only)
+            assert alone[1 - k] == 0.0
+            assert alone[k] == pytest.approx(closing[k], abs=1e-12)
+
+
+def test_the_clearance_system_gives_the_closing_shares(cell):
+    q, v = _inward(0.3), [np.full(7, 0.2), np.full(7, -0.1)]
+    dut = ArmClearance(arms=ARMS)
+    context = dut.CreateDefaultContext()
+    for name, q_arm, v_arm in zip(cell.names, q, v, strict=True):
+        dut.GetInputPort(f"{name}_state").FixValue(
+            context, np.concatenate([q_arm, v_arm])
+        )
+    dut.ExecuteInitializationEvents(context)
+    np.testing.assert_array_equal(
+        dut.GetOutputPort("closing").Eval(context),
+        cell.clearance_and_closing(q=q, v=v)[1],
     )

@@ -225,5 +225,6 @@ def _final_pose(*, move, inputs, config) -> np.ndarray:
         gains=inputs["gains"],
         lever=config.omega_lever,
         reference=config.reference,
+        turn_efficiency=config.turn_efficiency,
     )
     return prediction.final_pose

@@ -478,7 +478,6 @@ def polar_gains(config: ParkConfig) -> PolarGains:
         k_alpha=config.k_alpha,
         k_phi=config.k_phi,
         terminal_rho=config.terminal_rho_px,
-        turn_bound=config.turn_bound,
     )
 
 

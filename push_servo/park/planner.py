@@ -132,6 +132,7 @@ def _push_move(
         target_corners=target_corners,
         lever=config.omega_lever,
         reference=config.reference,
+        turn_efficiency=config.turn_efficiency,
         **rules,
     )
     return choice, predicted

@@ -38,11 +38,6 @@ class PolarGains:
     """Range (units of rho) below which omega turns the object straight to
     the goal's heading, ``omega = -k_alpha phi`` (blended in from twice
     this range); 0 keeps P1's law throughout. See ``polar_control``."""
-    turn_bound: float = 1.0
-    """The fraction of eq. (43)'s bound the law may use, ``|omega| <=
-    turn_bound v / r`` (1: P1's). At the bound the inner pusher stands
-    still and the box should pivot on it (in contact it turns less:
-    ``ParkConfig.turn_bound``); see ``saturated_control``."""
 
 
 @dataclasses.dataclass
@@ -168,7 +163,7 @@ def saturated_control(
     if not math.isfinite(r):
         limit = math.inf
     else:
-        limit = gains.turn_bound * v / r if r > 0.0 else 0.0
+        limit = v / r if r > 0.0 else 0.0
     omega = float(np.clip(omega_raw, -limit, limit))
     return ControlCommand(
         v=v,

@@ -93,6 +93,7 @@ def predict_push(
     dt=0.08,
     position_tol=0.005,
     yaw_tol_deg=1.0,
+    turn_efficiency=1.0,
 ) -> PushPrediction:
     """Rolls P1's closed loop out from the current image (see module note).
 
@@ -107,6 +108,8 @@ def predict_push(
         reference: the unicycle's point (``control_law.reference_point``).
         duration, dt: the rollout's horizon and step (s).
         position_tol, yaw_tol_deg: what counts as converged.
+        turn_efficiency: the share of the commanded turn the box makes
+            (``rollout.simulate_rollout``).
     """
     corners = np.asarray(corners, float).reshape(4, 2)
     target_corners = np.asarray(target_corners, float).reshape(4, 2)
@@ -145,6 +148,7 @@ def predict_push(
         stop_rho_px=0.005,
         stop_phi_deg=0.01,
         pusher_offset_px=0.0,
+        turn_efficiency=turn_efficiency,
     )
     pose = rows[-1]["pose"]
     position = float(np.linalg.norm(pose[:2] - goal[:2]))
@@ -198,6 +202,7 @@ def choose_predicted_direction(
     reference="centre",
     stride_deg=3.0,
     max_tries=40,
+    turn_efficiency=1.0,
 ) -> PredictedChoice | None:
     """The cheapest feasible direction whose rollout converges.
 
@@ -242,6 +247,7 @@ def choose_predicted_direction(
             gains=gains,
             lever=lever,
             reference=reference,
+            turn_efficiency=turn_efficiency,
         )
         result = PredictedChoice(
             theta=th,

@@ -68,6 +68,7 @@ def simulate_rollout(
     stop_rho_px: float,
     stop_phi_deg: float,
     pusher_offset_px: float,
+    turn_efficiency: float = 1.0,
 ) -> list[dict]:
     """P1's closed loop from a chosen plan (see the module docstring).
 
@@ -89,6 +90,9 @@ def simulate_rollout(
         stop_rho_px, stop_phi_deg: the convergence test on the image state.
         pusher_offset_px: initial offset of both tools along the object's
             image x axis.
+        turn_efficiency: the share of the commanded turn the box makes
+            (its world turn rate is scaled by it; 1: the pushers impose
+            it).
 
     Returns:
         One row (a dict) per step.
@@ -156,6 +160,7 @@ def simulate_rollout(
             cmd=cmd,
             v_points=v_points,
         )
+        w_W *= turn_efficiency
         rW_bound = (
             np.linalg.norm(r_W[0] if w_W > 0 else r_W[1])
             if has_pushers

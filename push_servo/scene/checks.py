@@ -343,7 +343,7 @@ def _check_park(c: _Checker) -> None:
     )
     c.between("park.delta_gamma_deg", 0.0, 89.0)
     c.between("park.arm_side_cone_deg", 0.0, 180.0)
-    c.between("park.turn_bound", 0.05, 1.0)
+    c.between("park.turn_efficiency", 0.05, 1.0)
 
 
 def _check_occluder(scenario) -> None:

@@ -242,14 +242,15 @@ class ParkConfig:
     # Below this image range (px) the law turns the box to the goal heading
     # (PolarGains.terminal_rho); 0 is P1's law throughout.
     terminal_rho_px: float = 10.0
-    # The fraction of P1 eq. (43)'s turn bound |omega| <= v / r that the
-    # law and the planner's rollout use (PolarGains.turn_bound). At the
-    # bound the inner pusher stands still and the box should pivot on it;
-    # it turned 0.56-0.90 of the commanded curvature instead (one-second
-    # windows of wide seeds 1019 and 1011, whose pushes ran at the bound
-    # and ended 2-3 cm beside their goals, the rollout having predicted
-    # them parked).
-    turn_bound: float = 0.7
+    # The share of the law's turn the planner's rollout lets the box make
+    # (rollout.simulate_rollout's turn_efficiency; 1: the pushers impose
+    # it). Measured from the box's image against the law's command, in
+    # one-second windows: 0.56-0.90 on pushes at P1's bound |omega| = v / r
+    # (wide seeds 1019 and 1011, predicted parked with 1, ended 2-3 cm
+    # beside their goals) and 0.64-0.74 with the law capped at 0.7 of the
+    # bound (shipped seed 6672): the box turns less than asked anywhere,
+    # not only where the inner pusher stands still.
+    turn_efficiency: float = 0.7
     # P1 eq. (65) contact tracking. Off by default: with frictional contacts
     # that do not slip, the term drags the box sideways instead of sliding
     # the tool along the face (measured: ~15 deg of sideways drift).

@@ -109,31 +109,3 @@ def test_lateral_lever_is_where_a_pusher_stops(lever):
         np.testing.assert_allclose(speeds, 0.0, atol=1e-9)
     else:
         assert min(speeds) > 0.0
-
-
-@pytest.mark.parametrize("fraction", [1.0, 0.7, 0.4])
-def test_turn_bound_leaves_the_inner_pusher_pushing(fraction):
-    """With ``turn_bound = f`` a saturated turn is ``|omega| = f v / r``
-    (lateral lever), so the pusher on the inside of the turn still moves
-    along y at (1 - f) v (P1 eq. 5): 0 at P1's bound, where the box pivots
-    on it."""
-    G = np.array([320.0, 240.0])
-    y = np.array([0.3, -0.95])
-    y /= np.linalg.norm(y)
-    p_img = np.array([[250.0, 330.0], [380.0, 350.0]])
-    r_left, r_right = pusher_levers(G=G, y=y, p_img=p_img, lever="lateral")
-    gains = PolarGains(0.2, 1.4, 0.6, turn_bound=fraction)
-    for alpha in (0.6, -0.6):  # a raw omega far beyond the bound, each way
-        cmd = saturated_control(
-            x_bar=[100.0, alpha, 0.0],
-            gains=gains,
-            r_left=r_left,
-            r_right=r_right,
-        )
-        assert cmd.saturated
-        assert abs(cmd.omega) == pytest.approx(fraction * cmd.v / cmd.r)
-        speeds = [
-            pushing_point_velocity(v=cmd.v, omega=cmd.omega, y=y, r=p - G) @ y
-            for p in p_img
-        ]
-        assert min(speeds) == pytest.approx((1.0 - fraction) * cmd.v)

@@ -129,3 +129,24 @@ def test_choice_converges_where_the_cheapest_direction_does_not():
     )
     pose = fixed.pose_W[-1]
     assert np.hypot(pose[0] - 0.74, pose[1]) < 0.005
+
+
+def test_a_box_that_turns_less_than_the_law_asks_is_predicted_so():
+    """With ``turn_efficiency`` e the rollout's box turns at e times the
+    law's turn; from a start that asks for turning, the push predicted to
+    park with e = 1 is predicted not to (the box passes beside its
+    goal), and its end lies farther off."""
+    result = run_kinematic(config=_config((0.56, 0.05, 125.0)))
+    kw = dict(
+        corners=result.corners_image[0],
+        target_corners=result.target_corners,
+        size=SIZE,
+        y_obj=result.direction.y_obj,
+        pushing_obj=result.pushing_obj,
+        gains=GAINS,
+        lever="lateral",
+    )
+    ideal = predict_push(**kw)
+    less = predict_push(**kw, turn_efficiency=0.5)
+    assert ideal.converges and not less.converges
+    assert less.position_error > 4 * ideal.position_error

@@ -41,6 +41,8 @@ from pydrake.systems.framework import Context, LeafSystem
 from push_servo.control.adaptive_law import (
     AdaptiveGains,
     damped_pseudo_inverse,
+    gain_vector,
+    limited_norm,
     redundant_joint_reference,
     visual_sliding_reference,
     visual_state_estimate,
@@ -183,8 +185,8 @@ class AdaptiveVisualTorqueController(LeafSystem):
         self._tau_limit_v[self._u_to_v] = self._effort_limit
 
         g = self._gains
-        self._K_d = _diagonal(value=g.K_d, size=n, name="K_d")
-        self._Gamma = _diagonal(value=g.Gamma, size=m, name="Gamma")
+        self._K_d = gain_vector(value=g.K_d, size=n, name="K_d")
+        self._Gamma = gain_vector(value=g.Gamma, size=m, name="Gamma")
         # Constant factors of eq. (26)-(27), formed once: -K_d and
         # period * Gamma are the products the expressions formed per tick.
         self._minus_K_d = -self._K_d
@@ -451,7 +453,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 R_WF=R_WF,
                 q=q,
                 q_nominal=s.q_nominal,
-                v_task=_limited(
+                v_task=limited_norm(
                     self._J_img_inverse(J_img) @ Xdot_sr, g.max_task_speed
                 ),
                 gains=g,
@@ -485,24 +487,6 @@ class AdaptiveVisualTorqueController(LeafSystem):
         discrete_state.set_value(self._theta_index, theta_hat)
         discrete_state.set_value(self._tracking_index, s.vector)
         discrete_state.set_value(self._tau_index, tau_v[self._u_to_v])
-
-
-def _limited(v: np.ndarray, limit: float) -> np.ndarray:
-    """``v`` scaled down to norm ``limit`` if longer (direction kept)."""
-    norm = math.sqrt(v.dot(v))  # np.linalg.norm's sum and root
-    if norm > limit:
-        return v * (limit / norm)
-    return v
-
-
-def _diagonal(*, value, size: int, name: str) -> np.ndarray:
-    """A scalar or a vector of ``size`` -> vector of ``size``."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        return np.full(size, float(arr))
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must be a scalar or have {size} entries")
-    return arr.copy()
 
 
 __all__ = [

@@ -117,6 +117,25 @@ class AdaptiveGains:
     continuous)."""
 
 
+def gain_vector(*, value, size: int, name: str) -> np.ndarray:
+    """A gain given as a scalar or a vector of ``size`` -> vector of
+    ``size`` (``K_d``, ``Gamma``)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(size, float(arr))
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must be a scalar or have {size} entries")
+    return arr.copy()
+
+
+def limited_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    """``v`` scaled down to norm ``limit`` if longer (direction kept)."""
+    norm = math.sqrt(v.dot(v))  # np.linalg.norm's sum and root
+    if norm > limit:
+        return v * (limit / norm)
+    return v
+
+
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b of two 3-vectors: ``np.cross``'s products and differences,
     in its order (so the same to the bit), without its per-call cost."""

@@ -92,6 +92,15 @@ class CellArms:
             for arm in arms
         ]
         plant.Finalize()
+        # Each arm's joint velocities in the cell plant's v, in its order.
+        self._v_columns = [
+            [
+                plant.get_joint(j).velocity_start()
+                for j in plant.GetJointIndices(arm.iiwa)
+                if plant.get_joint(j).num_velocities() == 1
+            ]
+            for arm in self._arms
+        ]
         self._diagram = builder.Build()
         self._plant, self._scene_graph = plant, scene_graph
         context = self._diagram.CreateDefaultContext()
@@ -169,12 +178,7 @@ class CellArms:
             for i, arm in enumerate(self._arms)
             if body.model_instance() in (arm.iiwa, arm.tool)
         )
-        columns = [
-            plant.get_joint(j).velocity_start()
-            for j in plant.GetJointIndices(self._arms[k].iiwa)
-            if plant.get_joint(j).num_velocities() == 1
-        ]
-        return k, J[:, columns] @ np.asarray(v[k], float)
+        return k, J[:, self._v_columns[k]] @ np.asarray(v[k], float)
 
 
 class ArmClearance(LeafSystem):

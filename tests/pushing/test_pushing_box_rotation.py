@@ -103,18 +103,19 @@ def _arms_view(yaw):
     return H_IO, p_arms
 
 
+def _couple(*, H_IO, p_arms, sense):
+    """``couple_contacts`` of the box of SIZE, 4 cm from the face ends."""
+    return couple_contacts(
+        H_IO=H_IO, size=SIZE, p_arms=p_arms, sense=sense, corner_margin=0.04
+    )
+
+
 @pytest.mark.parametrize("sense", [1, -1])
 @pytest.mark.parametrize("dyaw_deg", [-35.0, 0.0, 30.0])
 def test_couple_is_a_pure_torque_from_faces_facing_the_arms(sense, dyaw_deg):
     yaw = math.radians(90.0 + dyaw_deg)
     H_IO, p_arms = _arms_view(yaw)
-    dut = couple_contacts(
-        H_IO=H_IO,
-        size=SIZE,
-        p_arms=p_arms,
-        sense=sense,
-        corner_margin=0.04,
-    )
+    dut = _couple(H_IO=H_IO, p_arms=p_arms, sense=sense)
     assert dut is not None
     # Equal and opposite pushes: no net force; both torques of the sense.
     np.testing.assert_allclose(dut.inward.sum(axis=0), 0.0, atol=1e-12)
@@ -276,13 +277,7 @@ def test_the_couple_takes_the_faces_along_the_arms_line_in_any_view(yaw_deg):
     )
     assert image != metric
     for sense in (1, -1):
-        dut = couple_contacts(
-            H_IO=H_IO,
-            size=SIZE,
-            p_arms=p_arms,
-            sense=sense,
-            corner_margin=0.04,
-        )
+        dut = _couple(H_IO=H_IO, p_arms=p_arms, sense=sense)
         assert dut is not None
         # Both pushes along the metric axis, each arm's face towards it.
         for k in range(2):

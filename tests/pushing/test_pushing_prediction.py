@@ -42,6 +42,19 @@ def _config(start, **kw):
     )
 
 
+def _first_push(result) -> dict:
+    """``predict_push``'s inputs for the kinematic loop's push: its first
+    image, the target image and its plan."""
+    return dict(
+        corners=result.corners_image[0],
+        target_corners=result.target_corners,
+        size=SIZE,
+        y_obj=result.direction.y_obj,
+        pushing_obj=result.pushing_obj,
+        gains=GAINS,
+    )
+
+
 @pytest.mark.parametrize(
     "start", [(0.52, 0.04, 98.0), (0.56, 0.05, 125.0), (0.60, -0.10, 60.0)]
 )
@@ -52,14 +65,7 @@ def test_prediction_equals_the_kinematic_loop(start):
     pose = result.pose_W[-1]
     position = np.hypot(pose[0] - 0.74, pose[1])
     yaw = math.degrees(pose[2]) - 90.0
-    dut = predict_push(
-        corners=result.corners_image[0],
-        target_corners=result.target_corners,
-        size=SIZE,
-        y_obj=result.direction.y_obj,
-        pushing_obj=result.pushing_obj,
-        gains=GAINS,
-    )
+    dut = predict_push(**_first_push(result))
     assert dut.position_error == pytest.approx(position, abs=1e-4)
     assert dut.yaw_error_deg == pytest.approx(yaw, abs=0.01)
     assert dut.converges == (position < 0.005 and abs(yaw) < 1.0)
@@ -137,15 +143,7 @@ def test_a_box_that_turns_less_than_the_law_asks_is_predicted_so():
     park with e = 1 is predicted not to (the box passes beside its
     goal), and its end lies farther off."""
     result = run_kinematic(config=_config((0.56, 0.05, 125.0)))
-    kw = dict(
-        corners=result.corners_image[0],
-        target_corners=result.target_corners,
-        size=SIZE,
-        y_obj=result.direction.y_obj,
-        pushing_obj=result.pushing_obj,
-        gains=GAINS,
-        lever="lateral",
-    )
+    kw = _first_push(result)
     ideal = predict_push(**kw)
     less = predict_push(**kw, turn_efficiency=0.5)
     assert ideal.converges and not less.converges

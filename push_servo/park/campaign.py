@@ -191,7 +191,14 @@ def failure_reason(report: dict) -> str | None:
         # seed 1004 read "features lost" for 1.4 s of occlusion, 17 s
         # into a push that was still running at 45 s).
         return f"timeout: still in {report['final_phase']} at the time limit"
-    if report["features_lost_s"] > 1.0:
+    if (
+        report["features_lost_s"] > 1.0
+        and outcome != OUTCOME_TEXT[Outcome.PUSH_STALLED]
+    ):
+        # A stall is measured on the phase clock, which stops while the
+        # features are lost: a push that stalled did so in view (wide
+        # seed 1008 read "features lost" for 1.4 s of loss in a push that
+        # stalled at 51 mm).
         return "features lost"
     if report["final_phase"] == "TURN":
         return "turn: the box did not turn in place as commanded"

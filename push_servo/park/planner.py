@@ -22,11 +22,13 @@ corners, the arms' markers) and the nominal box size:
    (``search_turn``: the goal heading for a box already at its goal, then
    15 deg steps up to 90 deg) after which the box is parked or a push
    from the turned box's image is predicted to park it; when none is, the
-   turn after which a push is predicted to end nearest the goal, unless
-   the push from here ends nearer. After the turn the planner runs again
-   on the new image.
-7. When nothing of steps 1-4 is left, the turn in place to the goal
-   heading (``heading_turn``), before a refusal.
+   turn after which a push is predicted to end nearest the goal. After
+   the turn the planner runs again on the new image.
+7. Or the turn in place to the goal heading (``heading_turn``): of the
+   push from here, step 4's turn and this one, none predicted to park
+   the box, the move predicted to end nearest the goal
+   (``predicted_error``; on a tie the push, then step 4's turn), and
+   with none of them a refusal.
 5. Each pushing point goes to the arm whose marker is nearer (image).
    ``p_arms`` are the markers where the arms stood at home
    (``in_view.home_markers_in_view``): the arms' sides of the box.
@@ -138,17 +140,10 @@ def _push_move(
     return choice, predicted
 
 
-def _nearer(move: Move | None, verdict: np.ndarray) -> bool:
-    """Whether ``move`` (a push from here) is predicted to end at least as
-    near the goal as a turn and push whose verdict is ``verdict`` and
-    that does not park the box either."""
-    if (
-        move is None
-        or verdict[0] > 0.5
-        or not np.all(np.isfinite(move.prediction[1:3]))
-    ):
-        return False
-    return _error(move.prediction) <= _error(verdict)
+def _ranked_error(move: Move) -> float:
+    """``_error`` of a move's verdict; inf for a push with no rollout."""
+    error = _error(move.prediction)
+    return error if math.isfinite(error) else math.inf
 
 
 def _error(verdict) -> float:
@@ -386,20 +381,25 @@ def plan(
             return move
     if may_turn and config.turn_first:
         found = searched()
-        if found is not None and not _nearer(move, found[2]):
+        if found is not None and found[2][0] > 0.5:
             return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
+        options = [] if move is None else [move]
+        if found is not None:
+            options.append(_turn_move(searched=found, H_IO=H_IO, p_arms=p_arms))
+        turn = heading_turn(
+            H_IO=H_IO,
+            target_corners=target_corners,
+            p_arms=p_arms,
+            size=size,
+            config=config,
+            within_reach=within_reach,
+        )
+        if turn is not None:
+            options.append(turn)
+        if options:
+            # The nearest end; on a tie the push, then the searched turn.
+            return min(options, key=_ranked_error)
     if move is None:
-        if may_turn and config.turn_first:
-            turn = heading_turn(
-                H_IO=H_IO,
-                target_corners=target_corners,
-                p_arms=p_arms,
-                size=size,
-                config=config,
-                within_reach=within_reach,
-            )
-            if turn is not None:
-                return turn
         return Refused(reason=NO_PUSH)
     return move
 
@@ -413,13 +413,17 @@ def heading_turn(
     config: ParkConfig,
     within_reach: WithinReach | None = None,
 ) -> Move | None:
-    """Step 7, the last resort before a refusal: with no push from here
-    and no turn after which one helps, the turn in place to the goal
-    heading, when the heading is off by ``phi_tol_deg`` or more and the
-    arms make that turn (``couple_turn``); else None. A turn leaves the
-    centre where it is, so the box ends nearer its goal pose than it
-    stands. Wide seed 1012 stood 6.6 mm from its goal's position (just
-    beyond ``AT_GOAL_M``) with its heading 10.6 deg off and was refused.
+    """Step 7, the last resort: with no turn after which a push helps,
+    the turn in place to the goal heading, when the heading is off by
+    ``phi_tol_deg`` or more and the arms make that turn
+    (``couple_turn``); else None. ``plan`` takes it when neither the push
+    from here nor ``search_turn``'s best turn is predicted to end nearer
+    the goal (``predicted_error``). A turn leaves the centre where it is,
+    so the box ends nearer its goal pose than it stands. Wide seed 1012
+    stood 6.6 mm from its goal's position (just beyond ``AT_GOAL_M``) with
+    its heading 10.6 deg off and was refused; 1002 stood 6.1 mm off with
+    the heading 2.6 deg off, and the push planned from there was
+    predicted to end where it stood (it did, and stalled).
     The verdict is the turn's own: not converged, the position error left
     (``goal_offset_m``), no yaw error."""
     target = np.asarray(target_corners, float).reshape(4, 2)

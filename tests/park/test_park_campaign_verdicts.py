@@ -60,6 +60,16 @@ def _report(**changes):
             "slip: the box did not follow",
         ),
         (
+            dict(
+                outcome=OUTCOME_TEXT[Outcome.PUSH_STALLED], features_lost_s=1.4
+            ),
+            "slip: the box did not follow",
+        ),
+        (
+            dict(outcome=OUTCOME_TEXT[Outcome.PARKED], features_lost_s=1.4),
+            "features lost",
+        ),
+        (
             dict(outcome=OUTCOME_TEXT[Outcome.APPROACH_BLOCKED]),
             "approach blocked",
         ),

@@ -1,7 +1,9 @@
 """The planner's final turn (issue 14): a box at its goal's position with
 its heading off is turned in place to the goal heading, not pushed."""
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +18,13 @@ from push_servo.park.planner import (
     heading_turn,
     plan,
 )
+from push_servo.park.reach import ArmBase, reach_test
+from push_servo.park.top_plane import Plane
 from push_servo.park.turn_phase import turn_tolerance
 from push_servo.pushing.polar_state import object_homography
+from push_servo.pushing.push_prediction import predicted_error
+from push_servo.scene.scenario import ParkConfig
+from push_servo.stereo.rig import StereoRig
 
 # The default goal (0.74, 0, 90).
 GOAL = (0.74, 0.0, 90.0)
@@ -150,3 +157,71 @@ def test_no_last_resort_turn_for_a_heading_within_tolerance_or_out_of_reach():
     assert _heading_turn((GOAL[0] - 0.007, GOAL[1], GOAL[2] + within)) is None
     pose = (GOAL[0] - 0.007, GOAL[1], GOAL[2] + 10.0)
     assert _heading_turn(pose, within_reach=lambda arm, p: False) is None
+
+
+def _recorded_plan():
+    """The planner's inputs at wide feasible seed 1002's third plan (a
+    turn and a push made; projected features), from
+    ``data/wide_1002_third_plan.json``: the box 6.1 mm and -2.4 deg off
+    its goal (ground truth), just beyond ``AT_GOAL_M`` in the image."""
+    data = json.loads(
+        (
+            Path(__file__).parent / "data" / "wide_1002_third_plan.json"
+        ).read_text()
+    )
+    size = tuple(data["size"])
+    corners = np.array(data["corners"])
+    config = ParkConfig()
+    reach = reach_test(
+        bases=[
+            ArmBase(**{k: np.array(v) for k, v in b.items()})
+            for b in data["bases"]
+        ],
+        rig=StereoRig(**{k: np.array(v) for k, v in data["rig"].items()}),
+        plane=Plane(n=np.array(data["plane"]["n"]), d=data["plane"]["d"]),
+        height=data["height"],
+    )
+    return dict(
+        corners=corners,
+        H_IO=object_homography(corners=corners, size=size),
+        target_corners=np.array(data["target_corners"]),
+        p_arms=np.array(data["p_arms"]),
+        size=size,
+        gains=polar_gains(config),
+        config=config,
+        within_reach=reach,
+    )
+
+
+def test_a_push_predicted_to_end_where_the_box_stands_gives_way_to_a_turn():
+    """Wide seed 1002's third plan: the push planned from there was
+    predicted to end where the box stood (6 mm, -2.6 deg: it did, and
+    the episode ended stalled), while the turn in place to the goal
+    heading leaves 6 mm and no yaw error, which parks it. The planner
+    takes the turn (its angle the heading error, to 0.1 deg), and the
+    push it passes over is predicted to end farther from the goal than
+    the turn leaves the box."""
+    inputs = _recorded_plan()
+    dut = plan(**inputs, may_turn=True)
+    assert not isinstance(dut, Refused) and dut.turn is not None
+    heading = heading_turn(
+        **{k: v for k, v in inputs.items() if k not in ("corners", "gains")}
+    )
+    assert heading is not None
+    turned = math.degrees(dut.turn.sense * dut.turn.angle)
+    expected = math.degrees(heading.turn.sense * heading.turn.angle)
+    assert turned == pytest.approx(expected, abs=0.1)
+    assert 2.0 < abs(turned) < 4.0
+    offset = goal_offset_m(
+        H_IO=inputs["H_IO"], target_corners=inputs["target_corners"]
+    )
+    np.testing.assert_allclose(dut.prediction, [0, offset, 0, 0], atol=1e-9)
+    # Right after a turn (no turn allowed) the same image gives the push,
+    # and its rollout ends farther off than the turn leaves the box.
+    push = plan(**inputs, may_turn=False)
+    assert not isinstance(push, Refused) and push.turn is None
+    assert push.prediction[0] < 0.5
+    pushed = predicted_error(
+        position_error=push.prediction[1], yaw_error_deg=push.prediction[2]
+    )
+    assert pushed > predicted_error(position_error=offset, yaw_error_deg=0)

@@ -284,7 +284,7 @@ def patch_face_coordinates(*, corners: np.ndarray, uv: np.ndarray):
         corners.astype(np.float32), FACE_CORNERS_ST.astype(np.float32)
     )
     uv = np.atleast_2d(np.asarray(uv, float))
-    q = np.c_[uv, np.ones(len(uv))] @ H.T
+    q = np.column_stack((uv, np.ones(len(uv)))) @ H.T
     return q[:, :2] / q[:, 2:]
 
 
@@ -363,14 +363,15 @@ def _ordered_at_patch(
         image=region.magenta, window=roi.shift(window=quad, by=back)
     )
     patch = cv2.bitwise_and(magenta, inside)
-    moments = cv2.moments(patch, binaryImage=True)
-    patch_area = float(moments["m00"])
+    # Its pixels (u, v), row by row (as np.nonzero, far faster); their
+    # count and sums are the patch's moments m00, m10 and m01.
+    uv = cv2.findNonZero(patch)
+    uv = np.zeros((0, 2), int) if uv is None else uv.reshape(-1, 2)
+    patch_area = float(len(uv))
     diagnostics["patch_area_px"] = patch_area
     if patch_area < p.min_patch_area_px:
         raise Rejected("patch not seen", **diagnostics)
-    patch_centroid = offset + np.array(
-        [moments["m10"] / patch_area, moments["m01"] / patch_area]
-    )
+    patch_centroid = offset + uv.sum(axis=0) / patch_area
     diagnostics["patch_centroid"] = patch_centroid
     distance = np.linalg.norm(corners - patch_centroid, axis=1)
     order = np.argsort(distance)
@@ -384,8 +385,7 @@ def _ordered_at_patch(
     # The patch pixels, mapped to face coordinates by the homography of the
     # detected corners, must lie on the patch's square (a wrong corner or a
     # wrong edge moves them off it; a partly hidden patch does not).
-    v, u = np.nonzero(patch)
-    st = patch_face_coordinates(corners=corners, uv=np.c_[u, v] + offset)
+    st = patch_face_coordinates(corners=corners, uv=uv + offset)
     diagnostics["patch_in_face"] = st.mean(axis=0)
     (s0, s1), (t0, t1) = p.patch_square_in_face
     tol = p.patch_square_tol

@@ -33,9 +33,12 @@ class Rejected(Exception):
         self.diagnostics = diagnostics
 
 
-def _next(a: np.ndarray) -> np.ndarray:
-    """``np.roll(a, -1, axis=0)`` (the same values, without its overhead):
-    the next vertex of each vertex."""
+def _next(a: np.ndarray, axis: int = 0) -> np.ndarray:
+    """``np.roll(a, -1, axis)`` (the same values, without its overhead):
+    the next vertex of each vertex (``axis`` 1: of each polygon of a
+    stack)."""
+    if axis == 1:
+        return np.concatenate((a[:, 1:], a[:, :1]), axis=1)
     return np.concatenate((a[1:], a[:1]))
 
 
@@ -46,14 +49,18 @@ def _prev(a: np.ndarray) -> np.ndarray:
 
 def intersect_lines(*, p1, d1, p2, d2) -> np.ndarray:
     """The intersection of the lines p1 + t d1 and p2 + s d2 (NaN if
-    parallel)."""
-    A = np.array([[d1[0], -d2[0]], [d1[1], -d2[1]]], float)
+    parallel). Each argument is a point or direction (2,), or a stack of
+    them (..., 2): then each pair of lines meets in one batched solve."""
+    p1, d1, p2, d2 = (np.asarray(x, float) for x in (p1, d1, p2, d2))
+    A = np.stack((d1, -d2), axis=-1)  # Rows u, v; columns t, s.
     # The determinant only tells parallel lines; its 2x2 formula differs
     # from LAPACK's LU product by round-off, far from the threshold.
-    if abs(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) < 1e-12:
-        return np.full(2, np.nan)
-    t, _ = np.linalg.solve(A, np.asarray(p2, float) - np.asarray(p1, float))
-    return np.asarray(p1, float) + t * np.asarray(d1, float)
+    det = A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+    parallel = np.abs(det) < 1e-12
+    if parallel.any():  # Solved as the identity, then NaN.
+        A = np.where(parallel[..., None, None], np.eye(2), A)
+    t = np.linalg.solve(A, (p2 - p1)[..., None])[..., :1, 0]
+    return np.where(parallel[..., None], np.nan, p1 + t * d1)
 
 
 def signed_area(*, polygon: np.ndarray) -> float:
@@ -86,71 +93,67 @@ def _side_support(
     *, poly: np.ndarray, contour: np.ndarray, tol: float
 ) -> np.ndarray:
     """For each side of ``poly`` (k, 2), the number of region contour
-    points (N, 2) within ``tol`` px of it (between its ends)."""
-    support = np.zeros(len(poly))
-    for j in range(len(poly)):
-        a, b = poly[j], poly[(j + 1) % len(poly)]
-        d = b - a
-        length = np.linalg.norm(d)
-        if length < 1e-9:
-            continue
-        d = d / length
-        rel = contour - a
-        t = rel @ d
-        dist = np.abs(rel @ np.array([-d[1], d[0]]))
-        support[j] = np.count_nonzero((dist <= tol) & (t >= 0) & (t <= length))
-    return support
+    points (N, 2) within ``tol`` px of it (between its ends); all sides at
+    once."""
+    sides = _next(poly) - poly
+    lengths = np.linalg.norm(sides, axis=1)
+    seen = lengths >= 1e-9  # A side of no length supports nothing.
+    d = sides / np.where(seen, lengths, 1.0)[:, None]
+    perp = np.column_stack((-d[:, 1], d[:, 0]))
+    rel = contour[None] - poly[:, None]  # (k, N, 2)
+    t = (rel @ d[:, :, None])[..., 0]
+    dist = np.abs((rel @ perp[:, :, None])[..., 0])
+    near = (dist <= tol) & (t >= 0) & (t <= lengths[:, None])
+    return np.where(seen, np.count_nonzero(near, axis=1), 0).astype(float)
 
 
-def _quad_from_sides(
-    poly: np.ndarray, sides, meets: dict | None = None
-) -> np.ndarray | None:
-    """Corners from the lines of four sides of ``poly`` (cyclic order).
-    ``meets`` caches the intersection of each pair of sides (the
-    combinations of :func:`_select_quad` share most of them)."""
-    meets = {} if meets is None else meets
-    corners = []
-    for i in range(NUM_CORNERS):
-        a, b = int(sides[i - 1]), int(sides[i])
-        corner = meets.get((a, b))
-        if corner is None:
-            na, nb = (a + 1) % len(poly), (b + 1) % len(poly)
-            corner = intersect_lines(
-                p1=poly[a],
-                d1=poly[na] - poly[a],
-                p2=poly[b],
-                d2=poly[nb] - poly[b],
-            )
-            meets[a, b] = corner
-        corners.append(corner)
-    corners = np.array(corners)
-    if not np.all(np.isfinite(corners)) or not is_convex(corners=corners):
-        return None
-    return corners
+def _quads_from_sides(poly: np.ndarray, sides: np.ndarray) -> np.ndarray:
+    """Corners (C, 4, 2) from the lines of the sides (C, 4) of ``poly``
+    (four per quad, in cyclic order; side j runs from vertex j to j + 1):
+    corner i where side ``sides[:, i - 1]`` meets side ``sides[:, i]``
+    (NaN if they are parallel)."""
+    edges = _next(poly) - poly
+    before = sides[:, [-1, 0, 1, 2]]
+    return intersect_lines(
+        p1=poly[before], d1=edges[before], p2=poly[sides], d2=edges[sides]
+    )
+
+
+def _convex_quads(corners: np.ndarray) -> np.ndarray:
+    """Which of the quads (C, 4, 2) are finite and convex (C,)."""
+    e = _next(corners, axis=1) - corners
+    f = _next(e, axis=1)
+    cross = e[..., 0] * f[..., 1] - e[..., 1] * f[..., 0]
+    finite = np.isfinite(corners).all(axis=(1, 2))
+    return finite & ((cross > 0).all(axis=1) | (cross < 0).all(axis=1))
 
 
 def _contains(corners: np.ndarray, points: np.ndarray, tol: float) -> bool:
     """Whether all points are inside the convex quad, up to ``tol`` px."""
-    centre = corners.mean(axis=0)
-    for i in range(NUM_CORNERS):
-        a, b = corners[i], corners[(i + 1) % NUM_CORNERS]
-        d = (b - a) / np.linalg.norm(b - a)
-        n = np.array([-d[1], d[0]])
-        if n @ (centre - a) < 0:
-            n = -n
-        if np.min((points - a) @ n) < -tol:
-            return False
-    return True
+    sides = _next(corners) - corners
+    d = sides / np.linalg.norm(sides, axis=1)[:, None]
+    n = np.column_stack((-d[:, 1], d[:, 0]))
+    # Each side's normal towards the centre.
+    inward = np.sum(n * (corners.mean(axis=0) - corners), axis=1)
+    n[inward < 0] *= -1
+    rel = points[None] - corners[:, None]  # (4, M, 2)
+    return bool(np.all((rel @ n[:, :, None]).min(axis=1) >= -tol))
 
 
-def _max_opposite_angle_deg(corners: np.ndarray) -> float:
-    e = _next(corners) - corners
-    e = e / np.linalg.norm(e, axis=1)[:, None]
-    angles = [
-        np.rad2deg(np.arccos(np.clip(abs(e[i] @ e[i + 2]), 0, 1)))
-        for i in (0, 1)
-    ]
-    return float(max(angles))
+def _max_opposite_angle_deg(corners: np.ndarray) -> np.ndarray:
+    """The larger angle between opposite sides of each quad (C, 4, 2)
+    (C,)."""
+    e = _next(corners, axis=1) - corners
+    e = e / np.linalg.norm(e, axis=2)[..., None]
+    cos = np.abs(np.sum(e[:, :2] * e[:, 2:], axis=2))
+    return np.rad2deg(np.arccos(np.clip(cos, 0, 1))).max(axis=1)
+
+
+def _abs_areas(corners: np.ndarray) -> np.ndarray:
+    """The areas of the quads (C, 4, 2) (C,) (:func:`signed_area`)."""
+    u, v = corners[..., 0], corners[..., 1]
+    nu, nv = _next(u, axis=1), _next(v, axis=1)
+    return np.abs(0.5 * np.sum(u * nv - nu * v, axis=1))
 
 
 def _select_quad(
@@ -166,17 +169,19 @@ def _select_quad(
     p = params
     support = _side_support(poly=poly, contour=contour, tol=p.side_tol_px)
     candidates = np.argsort(support)[::-1][: p.max_candidate_sides]
-    best = None
-    meets = {}
-    for sides in itertools.combinations(sorted(candidates), NUM_CORNERS):
-        corners = _quad_from_sides(poly, sides, meets)
-        if corners is None or not _contains(corners, hull, contain_tol):
-            continue
-        parallel = _max_opposite_angle_deg(corners) <= p.max_opposite_angle_deg
-        key = (parallel, -abs(signed_area(polygon=corners)))
-        if best is None or key > best[0]:
-            best = (key, corners)
-    return None if best is None else (best[1], best[0][0])
+    combos = itertools.combinations(sorted(candidates), NUM_CORNERS)
+    sides = np.array(list(combos), int).reshape(-1, NUM_CORNERS)
+    quads = _quads_from_sides(poly, sides)
+    quads = quads[_convex_quads(quads)]
+    parallel = _max_opposite_angle_deg(quads) <= p.max_opposite_angle_deg
+    areas = _abs_areas(quads)
+    keys = list(zip(parallel.tolist(), (-areas).tolist(), strict=True))
+    # The best key first (a stable sort: among equals, the first
+    # combination), the first quad that contains the hull wins.
+    for i in sorted(range(len(quads)), key=keys.__getitem__, reverse=True):
+        if _contains(quads[i], hull, contain_tol):
+            return quads[i], keys[i][0]
+    return None
 
 
 def initial_quad(
@@ -239,6 +244,15 @@ def _classify(*, colours: np.ndarray, hues, params) -> list[np.ndarray]:
     return [(hsv[:, 0] >= h[0]) & (hsv[:, 0] <= h[1]) & strong for h in hues]
 
 
+def _samples_mean(prof: np.ndarray) -> np.ndarray:
+    """``prof.mean(axis=1)`` of colour profiles (N, k, 3): the same sums,
+    sample after sample, without the strided reduction's overhead."""
+    total = prof[:, 0].copy()
+    for j in range(1, prof.shape[1]):
+        total += prof[:, j]
+    return total / prof.shape[1]
+
+
 def edge_offsets(
     *,
     rgbf: np.ndarray,
@@ -266,62 +280,89 @@ def edge_offsets(
     is at least ``min_contrast`` and s0 is clear of the profile's ends.
     """
     s = np.arange(-half, half + 1e-9, step)
-    xy = points[:, None, :] + s[None, :, None] * normals[:, None, :]
-    maps = xy.astype(np.float32)
+    # The sample positions (N, M), u and v.
+    map_u, map_v = (
+        (points[:, c, None] + s * normals[:, c, None]).astype(np.float32)
+        for c in (0, 1)
+    )
     prof = cv2.remap(
         rgbf,
-        np.ascontiguousarray(maps[..., 0]),
-        np.ascontiguousarray(maps[..., 1]),
+        map_u,
+        map_v,
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=(0, 0, 0),
     )  # (N, M, 3)
     k = max(1, int(round(1.0 / step)))
-    c_in = prof[:, :k].mean(axis=1)
-    c_out = prof[:, -k:].mean(axis=1)
+    c_in = _samples_mean(prof[:, :k])
+    c_out = _samples_mean(prof[:, -k:])
     d = c_in - c_out
     d2 = np.einsum("ij,ij->i", d, d)
     ok = d2 >= min_contrast**2
-    a = np.einsum("imc,ic->im", prof - c_out[:, None, :], d)
+    prof -= c_out[:, None, :]  # In place: c(s) - c_out.
+    a = np.einsum("imc,ic->im", prof, d)
     a = np.clip(a / np.maximum(d2, 1e-9)[:, None], 0.0, 1.0)
     integral = step * (a.sum(axis=1) - 0.5 * (a[:, 0] + a[:, -1]))
     s0 = integral - half
     ok &= np.abs(s0) < half - 1.0
-    (inside,) = _classify(colours=c_in, hues=(inside_hue,), params=params)
-    ok &= inside
-    for outside in _classify(colours=c_out, hues=outside_hues, params=params):
-        ok &= ~outside
+    # Both ends' colours in one conversion: the inner ones, then the outer.
+    n = len(points)
+    inside, *outside = _classify(
+        colours=np.concatenate((c_in, c_out)),
+        hues=(inside_hue, *outside_hues),
+        params=params,
+    )
+    ok &= inside[:n]
+    for band in outside:
+        ok &= ~band[n:]
     return s0, ok
 
 
 def erode_runs(*, ok: np.ndarray, k: int) -> np.ndarray:
     """Drops the k samples at both ends of every run of accepted profiles
-    (near an occluder's boundary the profile mixes three colours)."""
-    if k <= 0 or len(ok) == 0:
+    (near an occluder's boundary the profile mixes three colours), along
+    ``ok`` (N,) or along each row of ``ok`` (R, N)."""
+    if k <= 0 or ok.size == 0:
         return ok
     kernel = np.ones((1, 2 * k + 1), np.uint8)
-    row = ok.astype(np.uint8)[None, :]
-    return cv2.erode(row, kernel, borderType=cv2.BORDER_REPLICATE)[0] > 0
+    rows = np.atleast_2d(ok).astype(np.uint8)
+    eroded = cv2.erode(rows, kernel, borderType=cv2.BORDER_REPLICATE) > 0
+    return eroded.reshape(ok.shape)
+
+
+def _erode_sides(*, ok: np.ndarray, nums: np.ndarray, k: int) -> np.ndarray:
+    """:func:`erode_runs` on each side's part of ``ok`` (the sides' samples
+    one after the other, ``nums`` per side), in one call: each side in a
+    row, padded with accepted samples (the erosion takes a minimum, so they
+    change nothing, as the border's replicated samples do)."""
+    filled = np.arange(nums.max()) < nums[:, None]
+    rows = np.ones(filled.shape, bool)
+    rows[filled] = ok
+    return erode_runs(ok=rows, k=k)[filled]
 
 
 def fit_line(*, points: np.ndarray, max_residual: float):
-    """Robust line through (N, 2) points: (point, unit direction, rms)."""
+    """Robust line through (N, 2) points: (point, unit direction, rms,
+    number of points kept). The means are sums over counts (np.mean's
+    overhead is most of its cost on these few points)."""
     pts = points.astype(np.float32)
-    vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
-    direction = np.array([vx, vy], float)
-    origin = np.array([x0, y0], float)
+    line = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01)[:, 0]
+    direction, origin = line[:2].astype(float), line[2:].astype(float)
     normal = np.array([-direction[1], direction[0]])
     residual = (points - origin) @ normal
     keep = np.abs(residual) <= max_residual
-    if keep.sum() >= 2:
+    used = int(np.count_nonzero(keep))
+    if used >= 2:
         pts = points[keep]
-        origin = pts.mean(axis=0)
-        _, _, vt = np.linalg.svd(pts - origin, full_matrices=False)
+        origin = pts.sum(axis=0) / used
+        centred = pts - origin
+        _, _, vt = np.linalg.svd(centred, full_matrices=False)
         direction = vt[0]
         normal = np.array([-direction[1], direction[0]])
-        residual = (pts - origin) @ normal
-    rms = float(np.sqrt(np.mean(residual**2))) if len(residual) else np.nan
-    return origin, direction, rms, int(keep.sum())
+        residual = centred @ normal
+    n = len(residual)
+    rms = float(np.sqrt((residual**2).sum() / n)) if n else np.nan
+    return origin, direction, rms, used
 
 
 def fit_edges(*, rgbf: np.ndarray, roi_origin: np.ndarray, corners, params):
@@ -338,27 +379,27 @@ def fit_edges(*, rgbf: np.ndarray, roi_origin: np.ndarray, corners, params):
     p = params
     support = np.zeros(NUM_CORNERS)
     rms = np.full(NUM_CORNERS, np.nan)
-    centre = corners.mean(axis=0)
-    # The profiles of the four sides, read in one go.
-    sides = []
-    for i in range(NUM_CORNERS):
-        a, b = corners[i], corners[(i + 1) % NUM_CORNERS]
-        length = float(np.linalg.norm(b - a))
-        direction = (b - a) / max(length, 1e-9)
-        normal = np.array([-direction[1], direction[0]])
-        if normal @ (0.5 * (a + b) - centre) < 0:
-            normal = -normal
-        num = max(int(length * (1 - 2 * p.edge_trim)), 2)
-        t = np.linspace(p.edge_trim, 1 - p.edge_trim, num)
-        sides.append((a + t[:, None] * (b - a), normal, length))
-    points = np.concatenate([pts for pts, _, _ in sides])
-    normals = np.concatenate(
-        [np.broadcast_to(n, pts.shape) for pts, n, _ in sides]
+    # Side i runs from corner i to corner i + 1; its unit normal outwards.
+    ends = _next(corners)
+    sides = ends - corners
+    lengths = np.linalg.norm(sides, axis=1)
+    directions = sides / np.maximum(lengths, 1e-9)[:, None]
+    normals = np.column_stack((-directions[:, 1], directions[:, 0]))
+    middles = 0.5 * (corners + ends) - corners.mean(axis=0)
+    normals[np.sum(normals * middles, axis=1) < 0] *= -1
+    # The profiles of the four sides, one per pixel (the sides' points one
+    # after the other, ``nums`` per side), read in one go.
+    nums = np.maximum((lengths * (1 - 2 * p.edge_trim)).astype(int), 2)
+    t = np.concatenate(
+        [np.linspace(p.edge_trim, 1 - p.edge_trim, num) for num in nums]
     )
-    s0_all, ok_all = edge_offsets(
+    points = np.repeat(corners, nums, axis=0)
+    points += t[:, None] * np.repeat(sides, nums, axis=0)
+    point_normals = np.repeat(normals, nums, axis=0)
+    s0, ok = edge_offsets(
         rgbf=rgbf,
         points=points - roi_origin,
-        normals=normals,
+        normals=point_normals,
         half=p.profile_half_px,
         step=p.profile_step_px,
         inside_hue=p.top_hue,
@@ -366,15 +407,13 @@ def fit_edges(*, rgbf: np.ndarray, roi_origin: np.ndarray, corners, params):
         params=p,
         min_contrast=p.min_contrast,
     )
+    ok = _erode_sides(ok=ok, nums=nums, k=p.edge_erode_samples)
+    edge_points = points + s0[:, None] * point_normals
     lines = []
-    start = 0
-    for i, (pts, normal, length) in enumerate(sides):
-        s0 = s0_all[start : start + len(pts)]
-        ok = erode_runs(
-            ok=ok_all[start : start + len(pts)], k=p.edge_erode_samples
-        )
-        start += len(pts)
-        edge = pts[ok] + s0[ok, None] * normal
+    starts = np.concatenate(([0], np.cumsum(nums)))
+    for i in range(NUM_CORNERS):
+        side = slice(starts[i], starts[i + 1])
+        edge = edge_points[side][ok[side]]
         if len(edge) < 2:
             support[i] = 0.0
             lines.append(None)
@@ -382,7 +421,7 @@ def fit_edges(*, rgbf: np.ndarray, roi_origin: np.ndarray, corners, params):
         point, d, rms[i], used = fit_line(
             points=edge, max_residual=p.max_residual_px
         )
-        support[i] = used / max(length, 1e-9)
+        support[i] = used / max(lengths[i], 1e-9)
         lines.append((point, d))
     return lines, support, rms
 
@@ -430,11 +469,12 @@ def refined_corners(
                 top_area_px=top_area,
                 edge_support=support,
             )
-        new = []
-        for i in range(NUM_CORNERS):
-            (pa, da), (pb, db) = lines[i - 1], lines[i]
-            new.append(intersect_lines(p1=pa, d1=da, p2=pb, d2=db))
-        corners = np.array(new)
+        # Corner i where line i - 1 meets line i.
+        points = np.array([point for point, _ in lines])
+        directions = np.array([direction for _, direction in lines])
+        corners = intersect_lines(
+            p1=_prev(points), d1=_prev(directions), p2=points, d2=directions
+        )
         if not np.all(np.isfinite(corners)):
             raise Rejected(
                 "parallel edges", top_area_px=top_area, edge_support=support

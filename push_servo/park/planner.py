@@ -381,11 +381,12 @@ def plan(
             return move
     if may_turn and config.turn_first:
         found = searched()
-        if found is not None and found[2][0] > 0.5:
-            return _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
         options = [] if move is None else [move]
         if found is not None:
-            options.append(_turn_move(searched=found, H_IO=H_IO, p_arms=p_arms))
+            searched_move = _turn_move(searched=found, H_IO=H_IO, p_arms=p_arms)
+            if found[2][0] > 0.5:
+                return searched_move
+            options.append(searched_move)
         turn = heading_turn(
             H_IO=H_IO,
             target_corners=target_corners,

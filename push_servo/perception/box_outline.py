@@ -74,10 +74,7 @@ def signed_area(*, polygon: np.ndarray) -> float:
 
 
 def is_convex(*, corners: np.ndarray) -> bool:
-    e = _next(corners) - corners
-    f = _next(e)
-    cross = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
-    return bool(np.all(cross > 0) or np.all(cross < 0))
+    return bool(_convex_quads(np.asarray(corners)[None])[0])
 
 
 def corner_angles_deg(*, corners: np.ndarray) -> np.ndarray:
@@ -120,12 +117,12 @@ def _quads_from_sides(poly: np.ndarray, sides: np.ndarray) -> np.ndarray:
 
 
 def _convex_quads(corners: np.ndarray) -> np.ndarray:
-    """Which of the quads (C, 4, 2) are finite and convex (C,)."""
+    """Which of the polygons (C, k, 2) are convex (C,): every turn from a
+    side to the next has the same sense."""
     e = _next(corners, axis=1) - corners
     f = _next(e, axis=1)
     cross = e[..., 0] * f[..., 1] - e[..., 1] * f[..., 0]
-    finite = np.isfinite(corners).all(axis=(1, 2))
-    return finite & ((cross > 0).all(axis=1) | (cross < 0).all(axis=1))
+    return (cross > 0).all(axis=1) | (cross < 0).all(axis=1)
 
 
 def _contains(corners: np.ndarray, points: np.ndarray, tol: float) -> bool:
@@ -172,7 +169,7 @@ def _select_quad(
     combos = itertools.combinations(sorted(candidates), NUM_CORNERS)
     sides = np.array(list(combos), int).reshape(-1, NUM_CORNERS)
     quads = _quads_from_sides(poly, sides)
-    quads = quads[_convex_quads(quads)]
+    quads = quads[np.isfinite(quads).all(axis=(1, 2)) & _convex_quads(quads)]
     parallel = _max_opposite_angle_deg(quads) <= p.max_opposite_angle_deg
     areas = _abs_areas(quads)
     keys = list(zip(parallel.tolist(), (-areas).tolist(), strict=True))

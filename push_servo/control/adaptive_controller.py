@@ -41,6 +41,7 @@ from pydrake.systems.framework import Context, LeafSystem
 from push_servo.control.adaptive_law import (
     AdaptiveGains,
     damped_pseudo_inverse,
+    floor_limited_task,
     gain_vector,
     limited_norm,
     redundant_joint_reference,
@@ -85,6 +86,11 @@ class AdaptiveVisualTorqueController(LeafSystem):
     constructor's ``z_des_W``). Output: ``tau`` (n, joint torques in the
     order of the model instance's actuation input port, saturated to the
     effort limits), held between ticks.
+
+    With ``gains.floor_height`` the tool point's velocity asked of the
+    joint reference never takes it below that height over the arm's base
+    plane (``adaptive_law.floor_limited_task``: the arm's own forward
+    kinematics, not the camera; ours, not P2's).
 
     Discrete state groups: 0 is theta_hat (``get_theta_hat``), 1 holds the
     sliding integrals and the other tracking memory (``TrackingState``,
@@ -138,6 +144,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
             else plant.GetFrameByName("iiwa_flange", model_instance)
         )
         self._p_FT = np.asarray(p_FT, dtype=float).reshape(3)
+        self._p_WT_now = np.zeros(3)  # T at the last _kinematics
         self._z_des_W = np.asarray(z_des_W, dtype=float).reshape(3)
         self._z_des_W /= np.linalg.norm(self._z_des_W)
         self._gains = gains if gains is not None else AdaptiveGains()
@@ -313,8 +320,23 @@ class AdaptiveVisualTorqueController(LeafSystem):
         )
         if self._v_columns is not None:
             J_V = J_V[:, self._v_columns]
-        R_WF = self._frame_F.CalcRotationMatrixInWorld(context).matrix()
+        X_WF = self._frame_F.CalcPoseInWorld(context)
+        R_WF = X_WF.rotation().matrix()
+        self._p_WT_now = X_WF.multiply(self._p_FT)
         return J_V[3:], J_V[:3], R_WF
+
+    def _floor_limited(self, v_task):
+        """``v_task`` under the gains' floor (``floor_limited_task`` at the
+        tool point's height from the last ``_kinematics``)."""
+        floor = self._gains.floor_height
+        if floor is None:
+            return v_task
+        return floor_limited_task(
+            v_task=v_task,
+            height=float(self._p_WT_now[2]),
+            floor=floor,
+            rate=self._gains.K_p,
+        )
 
     def _J_img_inverse(self, J_img):
         """J_img^-1, kept while J_img is unchanged (it changes with the
@@ -453,8 +475,10 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 R_WF=R_WF,
                 q=q,
                 q_nominal=s.q_nominal,
-                v_task=limited_norm(
-                    self._J_img_inverse(J_img) @ Xdot_sr, g.max_task_speed
+                v_task=self._floor_limited(
+                    limited_norm(
+                        self._J_img_inverse(J_img) @ Xdot_sr, g.max_task_speed
+                    )
                 ),
                 gains=g,
                 z_des_W=self._axis(context),

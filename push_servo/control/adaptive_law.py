@@ -115,6 +115,10 @@ class AdaptiveGains:
     """Width of the band above ``elbow_min_bend_deg`` in which the limit
     fades in [deg] (so qdot_r, and qddot_r by differencing, stay
     continuous)."""
+    floor_height: float | None = None
+    """The tool point's lowest height [m] above the arm's base plane (the
+    table the arm stands on; z = 0 of the controller's plant, whose world
+    is the base frame), see ``floor_limited_task``; None: no floor."""
 
 
 def gain_vector(*, value, size: int, name: str) -> np.ndarray:
@@ -133,6 +137,26 @@ def limited_norm(v: np.ndarray, limit: float) -> np.ndarray:
     norm = math.sqrt(v.dot(v))  # np.linalg.norm's sum and root
     if norm > limit:
         return v * (limit / norm)
+    return v
+
+
+def floor_limited_task(
+    *, v_task: np.ndarray, height: float, floor: float, rate: float
+) -> np.ndarray:
+    """The tool point's velocity ``v_task`` (base frame, z up) with its
+    descent limited by a velocity damper of the highest priority: ``v_z
+    >= rate (floor - height)``, so the tool point slows as it nears
+    ``floor`` and rises back when below it. Its own forward kinematics
+    tell the arm how high its tool stands over the table it is mounted
+    on, whatever the camera makes of the scene: a desired point under the
+    table (a top plane fitted through a scaled depth) stops the tool over
+    it instead of driving it in (wide seed 1013: 1.07 kN on the table in
+    CONTACT). Above ``floor + |v_z| / rate`` nothing changes."""
+    floor_rate = rate * (floor - height)
+    if v_task[2] >= floor_rate:
+        return v_task
+    v = v_task.copy()
+    v[2] = floor_rate
     return v
 
 

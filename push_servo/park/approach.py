@@ -25,7 +25,7 @@ import dataclasses as dc
 import numpy as np
 
 from push_servo.park.frame import Frame
-from push_servo.park.goal_position import at_goal_position
+from push_servo.park.goal_position import at_goal_position, within_tolerance
 from push_servo.park.in_view import (
     home_markers_in_target,
     home_markers_in_view,
@@ -47,6 +47,7 @@ from push_servo.park.phases import (
 from push_servo.park.planner import (
     AT_GOAL_NO_TURN,
     AT_GOAL_NO_TURN_NOW,
+    NO_PROGRESS,
     NO_PUSH,
     Refused,
     plan,
@@ -55,6 +56,7 @@ from push_servo.park.reach import levelled_bases, reach_test
 from push_servo.park.still_box import still_plane
 from push_servo.park.top_plane import Plane
 from push_servo.park.vertical import estimated_up
+from push_servo.pushing.box_rotation import heading_error
 from push_servo.pushing.plan import refused_plan
 from push_servo.pushing.polar_state import (
     apply_homography,
@@ -69,6 +71,7 @@ REFUSAL_OUTCOMES = {
     NO_PUSH: Outcome.REFUSED,
     AT_GOAL_NO_TURN: Outcome.REFUSED_AT_GOAL,
     AT_GOAL_NO_TURN_NOW: Outcome.REFUSED_AT_GOAL_NOW,
+    NO_PROGRESS: Outcome.NO_PROGRESS,
 }
 """The supervisor's outcome for each of the planner's refusals."""
 REPLAN_RHO_PX = 5.0
@@ -182,6 +185,17 @@ def wait_step(
     )
     if isinstance(move, Refused):
         state.plan = refused_plan()
+        if move.reason == NO_PROGRESS and within_tolerance(
+            H_IO=frame.H_IO,
+            target_corners=inputs["target_corners"],
+            heading=heading_error(
+                corners=frame.corners_left,
+                target_corners=inputs["target_corners"],
+                size=models.box_size,
+            ),
+        ):
+            state.outcome = Outcome.NEAREST  # As near as the moves can.
+            return state, Phase.DONE
         state.outcome = REFUSAL_OUTCOMES[move.reason]
         return state, Phase.FAILED
     state.prediction = move.prediction
@@ -398,12 +412,16 @@ def worth_another_move(frame: Frame, setup: Setup) -> bool:
     ``phi_tol_deg`` (the planner's final turn takes it), or the box not
     at its goal's position: ``rho`` in pixels says nothing of metres, and
     under ``terminal_rho_px`` shipped seed 6453 (a 455 px lens) stood
-    15.7 mm beside its goal, 5.2 px.
+    15.7 mm beside its goal, 5.2 px. A frame that does not show the box
+    leaves it to WAIT, which takes the arms out of its view
+    (``park.view``) and plans from the first frame that shows it (or
+    names the loss): True. Shipped seed 6758 ended "stalled" 111 mm off
+    so, the box hidden at the retreat's end.
     """
     config = setup.config
     x = frame.polar_state
     if not np.all(np.isfinite(x)):
-        return False
+        return True
     phi_deg = abs(np.degrees(float(x[2])))
     return (
         float(x[0]) > config.terminal_rho_px

@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from push_servo.park.fair_setup import detection_problem
+from push_servo.park.goal_position import TOLERANCE_DEG, TOLERANCE_M
 from push_servo.park.phases import OUTCOME_TEXT, Outcome
 from push_servo.park.wide_distribution import draw_wide
 from push_servo.scene.scenario import CampaignConfig, Scenario
@@ -141,8 +142,8 @@ def _draw_head(rng, *, head, config: CampaignConfig):
 DISTRIBUTIONS = {"default": draw_default, "wide": draw_wide}
 
 
-SUCCESS_POSITION_M = 0.01
-SUCCESS_YAW_DEG = 2.0
+SUCCESS_POSITION_M = TOLERANCE_M
+SUCCESS_YAW_DEG = TOLERANCE_DEG
 SUCCESS_TILT_DEG = 5.0
 ARM_CONTACTS = ("arm_arm", "arm_table", "arm_box")
 """A parked episode: the box within 1 cm and 2 deg of its goal, never
@@ -180,6 +181,10 @@ def failure_reason(report: dict) -> str | None:
     outcome = report.get("outcome")
     if outcome in _SUPERVISOR_FAILURES:
         return outcome
+    if outcome == OUTCOME_TEXT[Outcome.NEAREST]:
+        return (
+            "no progress: within the tolerance in the image, not on the table"
+        )
     if report["final_phase"] == "WAIT" or report.get("plan_status") == (
         "not seen"
     ):
@@ -227,5 +232,6 @@ _SUPERVISOR_FAILURES = {
         Outcome.ARMS_TOO_NEAR,
         Outcome.GOAL_LOST,
         Outcome.ARMS_BLOCKED,
+        Outcome.NO_PROGRESS,
     )
 }

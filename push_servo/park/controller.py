@@ -32,6 +32,7 @@ from pydrake.systems.primitives import Demultiplexer, Multiplexer, PassThrough
 from pydrake.systems.sensors import ImageRgba8U
 
 from push_servo.config_io import ConfigError
+from push_servo.control.adaptive_law import AdaptiveGains
 from push_servo.control.arm_clearance import ArmClearance
 from push_servo.control.nominal_arm import NominalServo
 from push_servo.control.tool_lean import ToolLean
@@ -69,6 +70,12 @@ class NominalModels(NominalServo):
     box_height: float
     image_size: tuple = ()
     """The cameras' image (width, height), as they deliver it."""
+
+
+FLOOR_CLEARANCE_M = 0.01
+"""How far over the table the fingertips stay, whatever the waypoints ask
+(``AdaptiveGains.floor_height``: the marker ``marker_above_fingertip``
+plus the fingertip's radius plus this over the arms' base plane)."""
 
 
 def marker_above_fingertip(*, plant) -> float:
@@ -438,7 +445,14 @@ def BuildParkController(
         )
     for arm in nominal.arms:
         n = arm.name
-        servo = AddVisualServo(builder, arm=arm, nominal=nominal)
+        servo = AddVisualServo(
+            builder,
+            arm=arm,
+            nominal=nominal,
+            gains=AdaptiveGains(
+                floor_height=d_mt + config.fingertip_radius + FLOOR_CLEARANCE_M
+            ),
+        )
         if lean is not None:
             builder.Connect(servo.p_ClT, lean.GetInputPort(f"{n}_p_ClT"))
             builder.Connect(lean.GetOutputPort(f"{n}_z_des"), servo.z_des)

@@ -23,6 +23,20 @@ two). Shipped seed 6171's push stood 2.7 mm off with the heading 2.6
 deg off (the law's v at 0: alpha 95 deg) until it was overdue; with the
 final turn it ends 1.6 mm / -0.22 deg."""
 
+TOLERANCE_M, TOLERANCE_DEG = 0.01, 2.0
+"""The task's tolerance on the box's position and heading (the
+campaign scores against it, ``campaign.SUCCESS_POSITION_M`` and
+``SUCCESS_YAW_DEG``). A box within it in the image, with no move
+predicted to bring it nearer, is left there (``planner.NO_PROGRESS``)."""
+
+
+def within_tolerance(*, H_IO, target_corners, heading) -> bool:
+    """Whether the box stands within the task's tolerance of its goal in
+    the image: ``goal_offset_m`` under ``TOLERANCE_M`` and the heading
+    error ``heading`` (rad) under ``TOLERANCE_DEG``."""
+    offset = goal_offset_m(H_IO=H_IO, target_corners=target_corners)
+    return offset < TOLERANCE_M and abs(math.degrees(heading)) < TOLERANCE_DEG
+
 
 def goal_offset_m(*, H_IO, target_corners) -> float:
     """How far (m) the box's centre is from the goal's, measured in the

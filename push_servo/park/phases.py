@@ -100,6 +100,8 @@ class Outcome(enum.IntEnum):
     ARMS_TOO_NEAR = 11
     GOAL_LOST = 12
     ARMS_BLOCKED = 13
+    NO_PROGRESS = 14
+    NEAREST = 15
 
 
 OUTCOME_TEXT = {
@@ -137,6 +139,13 @@ OUTCOME_TEXT = {
     ),
     Outcome.ARMS_BLOCKED: (
         "arms blocked: both arms held before they met on their way"
+    ),
+    Outcome.NO_PROGRESS: (
+        "no progress: no move is predicted to bring the box nearer its goal"
+    ),
+    Outcome.NEAREST: (
+        "parked within the task's tolerance in the image; no move is"
+        " predicted to bring it nearer"
     ),
 }
 """One line per outcome, for reports."""

@@ -29,6 +29,11 @@ corners, the arms' markers) and the nominal box size:
    the box, the move predicted to end nearest the goal
    (``predicted_error``; on a tie the push, then step 4's turn), and
    with none of them a refusal.
+8. A move not predicted to park the box is made only when it is
+   predicted to end nearer the goal than the box stands, by
+   ``MIN_PROGRESS_M`` in ``predicted_error`` (``makes_progress``); else
+   the planner refuses with ``NO_PROGRESS``: "until parked or no move
+   makes progress" (issue 14).
 5. Each pushing point goes to the arm whose marker is nearer (image).
    ``p_arms`` are the markers where the arms stood at home
    (``in_view.home_markers_in_view``): the arms' sides of the box.
@@ -97,9 +102,9 @@ class Move:
 
 @dc.dataclass(frozen=True)
 class Refused:
-    """No feasible move, and why: ``NO_PUSH``, ``AT_GOAL_NO_TURN_NOW`` or
-    ``AT_GOAL_NO_TURN``, each a supervisor outcome of its own
-    (``approach.REFUSAL_OUTCOMES``)."""
+    """No feasible move, and why: ``NO_PUSH``, ``AT_GOAL_NO_TURN_NOW``,
+    ``AT_GOAL_NO_TURN`` or ``NO_PROGRESS``, each a supervisor outcome of
+    its own (``approach.REFUSAL_OUTCOMES``)."""
 
     reason: str
 
@@ -107,6 +112,13 @@ class Refused:
 NO_PUSH = "no pushable face looks at the arms, and no turn the arms make helps"
 AT_GOAL_NO_TURN_NOW = "at the goal's position; no turn allowed now"
 AT_GOAL_NO_TURN = "at the goal's position; no turn the arms can make parks it"
+NO_PROGRESS = "no move is predicted to bring the box nearer its goal"
+MIN_PROGRESS_M = 0.001
+"""The least a move not predicted to park the box must be predicted to
+take off ``predicted_error`` (m) to be made. Shipped seeds 6772 and 6800
+stood 8 mm beside their goals with the heading right after their first
+push (within the task's 1 cm): the push planned from there was predicted
+to end as far off, and it pushed them 11-12 mm off instead."""
 
 
 def _push_move(
@@ -399,10 +411,30 @@ def plan(
             options.append(turn)
         if options:
             # The nearest end; on a tie the push, then the searched turn.
-            return min(options, key=_ranked_error)
+            move = min(options, key=_ranked_error)
     if move is None:
         return Refused(reason=NO_PUSH)
+    if not makes_progress(
+        move=move,
+        offset_m=goal_offset_m(H_IO=H_IO, target_corners=target_corners),
+        heading=heading,
+    ):
+        return Refused(reason=NO_PROGRESS)
     return move
+
+
+def makes_progress(*, move: Move, offset_m: float, heading: float) -> bool:
+    """Step 8: whether ``move`` (not predicted to park the box) is
+    predicted to end nearer the goal than the box stands, ``offset_m``
+    from the goal's position (``goal_offset_m``) with its heading off by
+    ``heading`` (rad), by ``MIN_PROGRESS_M`` in ``predicted_error``. A
+    push with no rollout (NaN verdict) is not judged: True."""
+    if move.prediction[0] > 0.5 or not math.isfinite(move.prediction[1]):
+        return True
+    now = predicted_error(
+        position_error=offset_m, yaw_error_deg=math.degrees(heading)
+    )
+    return _error(move.prediction) < now - MIN_PROGRESS_M
 
 
 def heading_turn(

@@ -18,6 +18,7 @@ from pydrake.systems.primitives import ConstantVectorSource, ZeroOrderHold
 from push_servo.control.adaptive_controller import (
     AdaptiveVisualTorqueController,
 )
+from push_servo.control.adaptive_law import AdaptiveGains, floor_limited_task
 from push_servo.control.regressor import perturb_parameters, true_parameters
 
 P_FT = np.array([0.0, 0.0, 0.225])
@@ -102,7 +103,7 @@ def _inverse_kinematics(plant, instance, p_WT, q_guess):
     return q
 
 
-def _run(*, duration, valid, radius, seed=0):
+def _run(*, duration, valid, radius, seed=0, height=0.35, gains=None):
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
@@ -126,6 +127,7 @@ def _run(*, duration, valid, radius, seed=0):
             plant=nominal,
             model_instance=nominal_instance,
             theta_hat_initial=theta_nominal,
+            gains=gains,
         )
     )
     camera = builder.AddSystem(_SyntheticVisualSpace(plant, instance))
@@ -138,7 +140,9 @@ def _run(*, duration, valid, radius, seed=0):
     )
     circle = builder.AddSystem(
         _Circle(
-            center=np.array([0.6 - radius, 0.0, 0.35]), radius=radius, omega=1.0
+            center=np.array([0.6 - radius, 0.0, height]),
+            radius=radius,
+            omega=1.0,
         )
     )
     valid_source = builder.AddSystem(ConstantVectorSource([valid]))
@@ -178,22 +182,33 @@ def _run(*, duration, valid, radius, seed=0):
     times = np.arange(0.02, duration + 1e-9, 0.02)
     errors = []
     tilts = []
+    heights = []
     for t in times:
         simulator.AdvanceTo(t)
         p_WT = plant.CalcPointsPositions(
             plant_context, F, P_FT, plant.world_frame()
         ).ravel()
         errors.append(np.linalg.norm(p_WT - circle.p(t)))
+        heights.append(p_WT[2])
         z_F = F.CalcRotationMatrixInWorld(plant_context).matrix()[:, 2]
         tilts.append(np.degrees(np.arccos(np.clip(-z_F[2], -1.0, 1.0))))
     theta_hat = controller.get_theta_hat(controller.GetMyContextFromRoot(root))
-    return times, np.array(errors), np.array(tilts), theta_hat
+    # heights: the tool point's over the base plane.
+    return (
+        times,
+        np.array(errors),
+        np.array(tilts),
+        theta_hat,
+        np.array(heights),
+    )
 
 
 def test_tracks_circle_with_inertia_error():
     """The tool tracks a 0.08 m circle at 1 rad/s: RMS error under 5 mm
     after 2 s, the tool axis vertical."""
-    times, errors, tilts, theta_hat = _run(duration=4.0, valid=1.0, radius=0.08)
+    times, errors, tilts, theta_hat, _ = _run(
+        duration=4.0, valid=1.0, radius=0.08
+    )
     late = times > 2.0
     rms = np.sqrt(np.mean(errors[late] ** 2))
     assert rms < 5e-3, f"RMS tracking error {rms * 1e3:.2f} mm"
@@ -205,5 +220,41 @@ def test_tracks_circle_with_inertia_error():
 def test_holds_still_when_measurement_invalid():
     """X_s_valid = 0 from the start: the arm holds its posture under the
     perturbed model (gravity compensation + damping + adaptation)."""
-    times, errors, _, _ = _run(duration=1.5, valid=0.0, radius=0.0)
+    times, errors, _, _, _ = _run(duration=1.5, valid=0.0, radius=0.0)
     assert errors.max() < 5e-3, f"drift {errors.max() * 1e3:.2f} mm"
+
+
+def test_the_floor_limits_only_a_descent_near_it():
+    """``floor_limited_task``: v_z >= K (floor - height), the rest kept;
+    above the floor by more than |v_z| / K nothing changes, below it the
+    tool point rises."""
+    v = np.array([0.1, -0.2, -0.3])
+    np.testing.assert_array_equal(
+        floor_limited_task(v_task=v, height=0.5, floor=0.1, rate=5.0), v
+    )
+    near = floor_limited_task(v_task=v, height=0.12, floor=0.1, rate=5.0)
+    np.testing.assert_allclose(near, [0.1, -0.2, -0.1], rtol=1e-12)
+    below = floor_limited_task(v_task=v, height=0.08, floor=0.1, rate=5.0)
+    np.testing.assert_allclose(below, [0.1, -0.2, 0.1], rtol=1e-12)
+    up = np.array([0.0, 0.0, 0.2])  # rising faster than the damper asks
+    np.testing.assert_array_equal(
+        floor_limited_task(v_task=up, height=0.09, floor=0.1, rate=5.0), up
+    )
+
+
+def test_a_desired_point_under_the_floor_stops_the_tool_over_it():
+    """Asked down from 0.35 m to 0.05 m over the base plane, the tool
+    point goes there without a floor, and with a floor at 0.15 m it
+    stays within 5 mm over it (wide seed 1013 drove a fingertip into the
+    table at 1.07 kN for a desired point under it)."""
+    *_, free = _run(duration=3.0, valid=1.0, radius=0.0, height=0.05)
+    assert free[-1] < 0.06
+    *_, floored = _run(
+        duration=3.0,
+        valid=1.0,
+        radius=0.0,
+        height=0.05,
+        gains=AdaptiveGains(floor_height=0.15),
+    )
+    assert floored.min() > 0.145
+    assert floored[-1] < 0.16

@@ -21,9 +21,10 @@ from push_servo.park.phases import (
     initial_state,
     polar_gains,
 )
+from push_servo.park.planner import plan
 from push_servo.park.steps import advance
 from push_servo.pushing.polar_controller import PolarController
-from push_servo.pushing.polar_state import canonical_corners
+from push_servo.pushing.polar_state import canonical_corners, object_homography
 from push_servo.scene.builder import MakeArmControlPlant
 from push_servo.scene.scenario import ParkConfig, Scenario
 from push_servo.scene.stereo_head import stereo_camera_poses
@@ -240,3 +241,24 @@ def camera_move_in_above(bench, *, at):
     frame = moved.frame(t=t, pose=START, markers_W=markers)
     after = advance(dc.replace(frame, transfer=np.eye(3)), state, moved.setup)
     return state, moved, frame, after
+
+
+def plan_at(pose, *, may_turn=True, within_reach=None):
+    """``planner.plan`` on a ``Bench``'s exact image of the box at
+    ``pose`` (x, y, yaw deg): the move, ``H_IO`` and the goal's corners."""
+    bench = Bench()
+    size = bench.size[:2]
+    corners, _ = bench.corners(pose=pose)
+    H_IO = object_homography(corners=corners, size=size)
+    move = plan(
+        corners=corners,
+        H_IO=H_IO,
+        target_corners=bench.models.target_corners,
+        p_arms=bench.frame(t=0.0, pose=pose).markers,
+        size=size,
+        gains=polar_gains(bench.setup.config),
+        config=bench.setup.config,
+        may_turn=may_turn,
+        within_reach=within_reach,
+    )
+    return move, H_IO, bench.models.target_corners

@@ -7,13 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from park_test_helpers import Bench
+from park_test_helpers import Bench, plan_at
 
 from push_servo.park.goal_position import AT_GOAL_M, goal_offset_m
 from push_servo.park.phases import polar_gains
 from push_servo.park.planner import (
     AT_GOAL_NO_TURN,
     AT_GOAL_NO_TURN_NOW,
+    NO_PROGRESS,
     Refused,
     heading_turn,
     plan,
@@ -22,31 +23,11 @@ from push_servo.park.reach import ArmBase, reach_test
 from push_servo.park.top_plane import Plane
 from push_servo.park.turn_phase import turn_tolerance
 from push_servo.pushing.polar_state import object_homography
-from push_servo.pushing.push_prediction import predicted_error
 from push_servo.scene.scenario import ParkConfig
 from push_servo.stereo.rig import StereoRig
 
 # The default goal (0.74, 0, 90).
 GOAL = (0.74, 0.0, 90.0)
-
-
-def _plan(pose, *, may_turn=True, within_reach=None):
-    bench = Bench()
-    size = bench.size[:2]
-    corners, _ = bench.corners(pose=pose)
-    H_IO = object_homography(corners=corners, size=size)
-    move = plan(
-        corners=corners,
-        H_IO=H_IO,
-        target_corners=bench.models.target_corners,
-        p_arms=bench.frame(t=0.0, pose=pose).markers,
-        size=size,
-        gains=polar_gains(bench.setup.config),
-        config=bench.setup.config,
-        may_turn=may_turn,
-        within_reach=within_reach,
-    )
-    return move, H_IO, bench.models.target_corners
 
 
 @pytest.mark.parametrize("offset", [(0.004, 0.0), (-0.002, 0.003), (0, 0)])
@@ -55,7 +36,7 @@ def test_the_goal_offset_is_metric(offset):
     right: the image gives the distance back to 0.1 mm (the box top and
     the goal are projected exactly; the homographies are fitted)."""
     pose = (GOAL[0] + offset[0], GOAL[1] + offset[1], GOAL[2])
-    _, H_IO, target = _plan(pose)
+    _, H_IO, target = plan_at(pose)
     dut = goal_offset_m(H_IO=H_IO, target_corners=target)
     assert dut == pytest.approx(math.hypot(*offset), abs=1e-4)
 
@@ -66,7 +47,7 @@ def test_at_the_goal_position_the_heading_is_turned_in_place(degrees):
     in place by that angle (to 0.1 deg), the push after it never made
     (its verdict says the turn alone parks the box)."""
     pose = (GOAL[0] + 0.002, GOAL[1], GOAL[2] + degrees)
-    move, _, _ = _plan(pose)
+    move, _, _ = plan_at(pose)
     assert not isinstance(move, Refused)
     assert move.turn is not None
     turned = math.degrees(move.turn.sense * move.turn.angle)
@@ -78,7 +59,7 @@ def test_no_push_at_the_goal_position_right_after_a_turn():
     """Right after a turn (``may_turn`` False) a box at its goal's
     position with the heading still off is refused, not pushed: the
     supervisor then turns again or ends (``approach.next_move``)."""
-    move, _, _ = _plan(
+    move, _, _ = plan_at(
         (GOAL[0], GOAL[1] + 0.002, GOAL[2] + 3.0), may_turn=False
     )
     assert isinstance(move, Refused)
@@ -90,7 +71,7 @@ def test_at_the_goal_position_out_of_the_arms_reach_is_refused_so():
     within the arms' reach: refused with that reason (wide seed 1000 ended
     so, 3.8 mm and 2.1 deg off, its couple's side faces out of reach),
     not pushed."""
-    move, _, _ = _plan(
+    move, _, _ = plan_at(
         (GOAL[0], GOAL[1] + 0.002, GOAL[2] + 3.0),
         within_reach=lambda arm, points: False,
     )
@@ -101,7 +82,7 @@ def test_at_the_goal_position_out_of_the_arms_reach_is_refused_so():
 def test_off_the_goal_position_the_planner_pushes():
     """Beyond ``AT_GOAL_M`` the final turn is not planned: 3 cm short of
     the goal with the heading 3 deg off, the move is a push."""
-    move, H_IO, target = _plan((GOAL[0] - 0.03, GOAL[1], GOAL[2] + 3.0))
+    move, H_IO, target = plan_at((GOAL[0] - 0.03, GOAL[1], GOAL[2] + 3.0))
     assert goal_offset_m(H_IO=H_IO, target_corners=target) > AT_GOAL_M
     assert not isinstance(move, Refused)
     assert move.turn is None
@@ -159,7 +140,7 @@ def test_no_last_resort_turn_for_a_heading_within_tolerance_or_out_of_reach():
     assert _heading_turn(pose, within_reach=lambda arm, p: False) is None
 
 
-def _recorded_plan():
+def _recordedplan_at():
     """The planner's inputs at wide feasible seed 1002's third plan (a
     turn and a push made; projected features), from
     ``data/wide_1002_third_plan.json``: the box 6.1 mm and -2.4 deg off
@@ -198,10 +179,10 @@ def test_a_push_predicted_to_end_where_the_box_stands_gives_way_to_a_turn():
     predicted to end where the box stood (6 mm, -2.6 deg: it did, and
     the episode ended stalled), while the turn in place to the goal
     heading leaves 6 mm and no yaw error, which parks it. The planner
-    takes the turn (its angle the heading error, to 0.1 deg), and the
-    push it passes over is predicted to end farther from the goal than
-    the turn leaves the box."""
-    inputs = _recorded_plan()
+    takes the turn (its angle the heading error, to 0.1 deg). With no
+    turn allowed, the push is predicted to end no nearer than the box
+    stands, and the planner refuses it (step 8)."""
+    inputs = _recordedplan_at()
     dut = plan(**inputs, may_turn=True)
     assert not isinstance(dut, Refused) and dut.turn is not None
     heading = heading_turn(
@@ -216,12 +197,7 @@ def test_a_push_predicted_to_end_where_the_box_stands_gives_way_to_a_turn():
         H_IO=inputs["H_IO"], target_corners=inputs["target_corners"]
     )
     np.testing.assert_allclose(dut.prediction, [0, offset, 0, 0], atol=1e-9)
-    # Right after a turn (no turn allowed) the same image gives the push,
-    # and its rollout ends farther off than the turn leaves the box.
+    # Right after a turn (no turn allowed) the same image gives no move:
+    # the push from here is predicted to end no nearer (step 8).
     push = plan(**inputs, may_turn=False)
-    assert not isinstance(push, Refused) and push.turn is None
-    assert push.prediction[0] < 0.5
-    pushed = predicted_error(
-        position_error=push.prediction[1], yaw_error_deg=push.prediction[2]
-    )
-    assert pushed > predicted_error(position_error=offset, yaw_error_deg=0)
+    assert isinstance(push, Refused) and push.reason == NO_PROGRESS

@@ -55,6 +55,31 @@ def test_a_stalled_push_that_made_progress_plans_again():
     assert state.moves == 2 and state.pushes == 2
 
 
+def test_a_box_hidden_at_the_retreats_end_is_left_to_wait():
+    """A stalled push that made progress, the box not in the frame when
+    the retreat ends (shipped seed 6758 ended "stalled" 111 mm off so):
+    WAIT, which plans from the first frame that shows the box, not
+    FAILED."""
+    bench = Bench()
+    state = into_push(bench)
+    rho0 = state.move_rho
+    t_push = state.t_last
+
+    def polar(s, t):
+        if s.phase == Phase.RETREAT:
+            return [np.nan] * 3  # An arm hides the box.
+        return [rho0 - 10.0 * min(t - t_push, 2.0), 0.0, 0.05]
+
+    state, visited = step_until(
+        bench,
+        state,
+        lambda s: s.phase in (Phase.WAIT, Phase.FAILED),
+        t_max=t_push + 30.0,
+        polar=polar,
+    )
+    assert visited == [Phase.PUSH, Phase.RETREAT, Phase.WAIT]
+
+
 def test_a_stalled_push_without_progress_still_fails():
     bench = Bench()
     state = into_push(bench)

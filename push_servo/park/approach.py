@@ -185,15 +185,7 @@ def wait_step(
     )
     if isinstance(move, Refused):
         state.plan = refused_plan()
-        if move.reason == NO_PROGRESS and within_tolerance(
-            H_IO=frame.H_IO,
-            target_corners=inputs["target_corners"],
-            heading=heading_error(
-                corners=frame.corners_left,
-                target_corners=inputs["target_corners"],
-                size=models.box_size,
-            ),
-        ):
+        if near_enough(frame, setup):
             state.outcome = Outcome.NEAREST  # As near as the moves can.
             return state, Phase.DONE
         state.outcome = REFUSAL_OUTCOMES[move.reason]
@@ -444,6 +436,27 @@ def at_goal(frame: Frame, setup: Setup) -> bool:
     )
 
 
+def near_enough(frame: Frame, setup: Setup) -> bool:
+    """Whether the image puts the box within the task's tolerance of its
+    goal (``goal_position.within_tolerance``): where no move is left (a
+    refusal, a stall or an overrun with nothing another move can take)
+    the episode then ends DONE, ``NEAREST``, not FAILED. On fresh shipped
+    seeds 6801-6850 three episodes ended FAILED (two stalls, a refusal)
+    with the box 4-8 mm from its goal."""
+    if not np.all(np.isfinite(frame.H_IO)):
+        return False
+    target = target_in_view(models=setup.models, transfer=frame.transfer)
+    return within_tolerance(
+        H_IO=frame.H_IO,
+        target_corners=target,
+        heading=heading_error(
+            corners=frame.corners_left,
+            target_corners=target,
+            size=setup.models.box_size,
+        ),
+    )
+
+
 def made_progress(state: SupervisorState) -> bool:
     """Whether the push since the last plan brought the box nearer its
     goal in the image: the best ``rho`` of the push (its stall monitor's)
@@ -486,6 +499,9 @@ def retreat_step(
             state.reset_stall()
             state.settle = 0.0
             return state, Phase.WAIT
+        if near_enough(frame, setup):
+            state.outcome = Outcome.NEAREST
+            return state, Phase.DONE
         if state.arms_near:
             state.outcome = Outcome.ARMS_TOO_NEAR
         elif state.overdue:

@@ -144,8 +144,8 @@ OUTCOME_TEXT = {
         "no progress: no move is predicted to bring the box nearer its goal"
     ),
     Outcome.NEAREST: (
-        "parked within the task's tolerance in the image; no move is"
-        " predicted to bring it nearer"
+        "parked within the task's tolerance in the image, where no move"
+        " is left to bring it nearer"
     ),
 }
 """One line per outcome, for reports."""

@@ -8,9 +8,13 @@ import math
 
 import numpy as np
 import pytest
-from park_test_helpers import Bench, plan_at
+from park_test_helpers import START, Bench, into_push, plan_at
 
-from push_servo.park.approach import MAX_TURNS_IN_A_ROW, wait_step
+from push_servo.park.approach import (
+    MAX_TURNS_IN_A_ROW,
+    retreat_step,
+    wait_step,
+)
 from push_servo.park.goal_position import goal_offset_m, within_tolerance
 from push_servo.park.phases import Outcome, Phase, initial_state
 from push_servo.park.planner import (
@@ -114,3 +118,24 @@ def test_with_no_move_making_progress_the_episode_ends_named(pose, parked):
         assert (phase, state.outcome) == (Phase.DONE, Outcome.NEAREST)
     else:
         assert (phase, state.outcome) == (Phase.FAILED, Outcome.NO_PROGRESS)
+
+
+@pytest.mark.parametrize("pose, parked", [(BESIDE, True), (START, False)])
+def test_a_stall_with_the_box_within_tolerance_ends_parked(pose, parked):
+    """A push that stalled without progress, back from the faces: with
+    the box 8.2 mm beside its goal in the image the episode ends DONE
+    (``NEAREST``; fresh shipped seeds 6801-6850 ended three such
+    episodes FAILED, 4-8 mm off), at the start's 0.22 m FAILED
+    (``PUSH_STALLED``)."""
+    bench = Bench()
+    state = into_push(bench)
+    state = dc.replace(state.copy(), phase=Phase.RETREAT, stalled=True)
+    state.best_rho, state.best_phi = state.move_rho, state.move_phi
+    for arm in state.arms:
+        arm.t0, arm.T = 0.0, 0.0  # back from the faces
+    frame = bench.frame(t=state.t_last + 0.04, pose=pose)
+    state, phase = retreat_step(frame, state, bench.setup)
+    if parked:
+        assert (phase, state.outcome) == (Phase.DONE, Outcome.NEAREST)
+    else:
+        assert (phase, state.outcome) == (Phase.FAILED, Outcome.PUSH_STALLED)

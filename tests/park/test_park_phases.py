@@ -373,8 +373,9 @@ def test_a_push_that_only_creeps_ends_at_its_time_budget():
 def test_an_overdue_push_with_nothing_left_to_take_is_named():
     """A push that creeps but is overdue at the goal's position (rho under
     terminal_rho_px, phi small, the box 3 mm from the goal's centre): no
-    other move can take what is left, and the episode ends with the
-    outcome "push overdue"."""
+    other move can take what is left. The box is within the task's
+    tolerance in the image, so the episode ends DONE, "parked within the
+    task's tolerance" (``NEAREST``; FAILED "push overdue" before)."""
     bench = Bench()
     state = _pushing(bench)
     state.move_rho = 9.0
@@ -394,8 +395,9 @@ def test_an_overdue_push_with_nothing_left_to_take_is_named():
         t_max=t0 + 60.0,
         polar_at=creeping,
     )
-    assert visited[-2:] == [Phase.RETREAT, Phase.FAILED]
-    assert state.outcome == Outcome.PUSH_OVERDUE
+    assert state.overdue
+    assert visited[-2:] == [Phase.RETREAT, Phase.DONE]
+    assert state.outcome == Outcome.NEAREST
 
 
 def _run_from(bench, state, *, polar_state, t_max=30.0):

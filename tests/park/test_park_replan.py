@@ -341,12 +341,13 @@ def _stall_near_the_goal(*, pose):
 
 def test_a_push_stalled_at_the_goal_position_is_not_redone():
     # What is left (5 px, 0.5 deg, 3 mm from the goal's position) is the
-    # law's last part: a new approach would end no nearer.
+    # law's last part: a new approach would end no nearer. It is within
+    # the task's tolerance in the image: DONE, not FAILED.
     state, visited = _stall_near_the_goal(
         pose=(GOAL[0] + 0.003, GOAL[1], GOAL[2] + 0.5)
     )
-    assert visited == [Phase.PUSH, Phase.RETREAT, Phase.FAILED]
-    assert state.outcome == Outcome.PUSH_STALLED
+    assert visited == [Phase.PUSH, Phase.RETREAT, Phase.DONE]
+    assert state.outcome == Outcome.NEAREST
 
 
 def test_a_push_stalled_beside_the_goal_plans_again():

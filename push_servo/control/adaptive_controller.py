@@ -144,7 +144,6 @@ class AdaptiveVisualTorqueController(LeafSystem):
             else plant.GetFrameByName("iiwa_flange", model_instance)
         )
         self._p_FT = np.asarray(p_FT, dtype=float).reshape(3)
-        self._p_WT_now = np.zeros(3)  # T at the last _kinematics
         self._z_des_W = np.asarray(z_des_W, dtype=float).reshape(3)
         self._z_des_W /= np.linalg.norm(self._z_des_W)
         self._gains = gains if gains is not None else AdaptiveGains()
@@ -248,7 +247,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
         self._torque(
             q=q, v=zero, qdot_r=zero, qddot_r=zero, theta_hat=theta_hat
         )
-        J, J_w, R_WF = self._kinematics(q)
+        J, J_w, R_WF, _ = self._kinematics(q)
         redundant_joint_reference(
             J=J,
             J_w=J_w,
@@ -299,10 +298,11 @@ class AdaptiveVisualTorqueController(LeafSystem):
     # -- kinematics --------------------------------------------------------
 
     def _kinematics(self, q):
-        """(J, J_w, R_WF) at q: the translational Jacobian of T and the
-        angular one of F (this arm's columns), from one spatial Jacobian
-        (the same numbers as the two separate queries), and F's
-        orientation. The positions are set only when q changed."""
+        """(J, J_w, R_WF, p_WT) at q: the translational Jacobian of T and
+        the angular one of F (this arm's columns), from one spatial
+        Jacobian (the same numbers as the two separate queries), F's
+        orientation and T's position. The positions are set only when q
+        changed."""
         plant = self._plant
         context = self._context
         key = q.tobytes()
@@ -321,22 +321,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
         if self._v_columns is not None:
             J_V = J_V[:, self._v_columns]
         X_WF = self._frame_F.CalcPoseInWorld(context)
-        R_WF = X_WF.rotation().matrix()
-        self._p_WT_now = X_WF.multiply(self._p_FT)
-        return J_V[3:], J_V[:3], R_WF
-
-    def _floor_limited(self, v_task):
-        """``v_task`` under the gains' floor (``floor_limited_task`` at the
-        tool point's height from the last ``_kinematics``)."""
-        floor = self._gains.floor_height
-        if floor is None:
-            return v_task
-        return floor_limited_task(
-            v_task=v_task,
-            height=float(self._p_WT_now[2]),
-            floor=floor,
-            rate=self._gains.K_p,
-        )
+        return J_V[3:], J_V[:3], X_WF.rotation().matrix(), X_WF @ self._p_FT
 
     def _J_img_inverse(self, J_img):
         """J_img^-1, kept while J_img is unchanged (it changes with the
@@ -417,7 +402,7 @@ class AdaptiveVisualTorqueController(LeafSystem):
             X_sd = self._X_sd.Eval(context)
             Xdot_sd = self._Xdot_sd.Eval(context)
             J_img = self._J_img.Eval(context).reshape(3, 3)
-            J, J_w, R_WF = self._kinematics(q)
+            J, J_w, R_WF, p_WT = self._kinematics(q)
             J_s = J_img @ J  # P2 eq. (13)
             J_s_qdot = J_s @ v
             t = context.get_time()
@@ -475,10 +460,13 @@ class AdaptiveVisualTorqueController(LeafSystem):
                 R_WF=R_WF,
                 q=q,
                 q_nominal=s.q_nominal,
-                v_task=self._floor_limited(
-                    limited_norm(
+                v_task=floor_limited_task(
+                    v_task=limited_norm(
                         self._J_img_inverse(J_img) @ Xdot_sr, g.max_task_speed
-                    )
+                    ),
+                    height=float(p_WT[2]),
+                    floor=g.floor_height,
+                    rate=g.K_p,
                 ),
                 gains=g,
                 z_des_W=self._axis(context),

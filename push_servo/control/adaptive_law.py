@@ -141,7 +141,7 @@ def limited_norm(v: np.ndarray, limit: float) -> np.ndarray:
 
 
 def floor_limited_task(
-    *, v_task: np.ndarray, height: float, floor: float, rate: float
+    *, v_task: np.ndarray, height: float, floor: float | None, rate: float
 ) -> np.ndarray:
     """The tool point's velocity ``v_task`` (base frame, z up) with its
     descent limited by a velocity damper of the highest priority: ``v_z
@@ -151,7 +151,10 @@ def floor_limited_task(
     on, whatever the camera makes of the scene: a desired point under the
     table (a top plane fitted through a scaled depth) stops the tool over
     it instead of driving it in (wide seed 1013: 1.07 kN on the table in
-    CONTACT). Above ``floor + |v_z| / rate`` nothing changes."""
+    CONTACT). Above ``floor + |v_z| / rate``, or with ``floor`` None,
+    nothing changes."""
+    if floor is None:
+        return v_task
     floor_rate = rate * (floor - height)
     if v_task[2] >= floor_rate:
         return v_task

@@ -236,6 +236,9 @@ def test_the_floor_limits_only_a_descent_near_it():
     np.testing.assert_allclose(near, [0.1, -0.2, -0.1], rtol=1e-12)
     below = floor_limited_task(v_task=v, height=0.08, floor=0.1, rate=5.0)
     np.testing.assert_allclose(below, [0.1, -0.2, 0.1], rtol=1e-12)
+    np.testing.assert_array_equal(
+        floor_limited_task(v_task=v, height=-1.0, floor=None, rate=5.0), v
+    )
     up = np.array([0.0, 0.0, 0.2])  # rising faster than the damper asks
     np.testing.assert_array_equal(
         floor_limited_task(v_task=up, height=0.09, floor=0.1, rate=5.0), up

@@ -40,7 +40,6 @@ from pydrake.systems.framework import Context, LeafSystem
 
 from push_servo.control.adaptive_law import (
     AdaptiveGains,
-    damped_pseudo_inverse,
     floor_limited_task,
     gain_vector,
     limited_norm,
@@ -499,14 +498,3 @@ class AdaptiveVisualTorqueController(LeafSystem):
         discrete_state.set_value(self._theta_index, theta_hat)
         discrete_state.set_value(self._tracking_index, s.vector)
         discrete_state.set_value(self._tau_index, tau_v[self._u_to_v])
-
-
-__all__ = [
-    "AdaptiveGains",
-    "AdaptiveVisualTorqueController",
-    "TrackingState",
-    "damped_pseudo_inverse",
-    "redundant_joint_reference",
-    "visual_sliding_reference",
-    "visual_state_estimate",
-]

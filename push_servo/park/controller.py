@@ -29,9 +29,7 @@ import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import Demultiplexer, Multiplexer, PassThrough
-from pydrake.systems.sensors import ImageRgba8U
 
-from push_servo.config_io import ConfigError
 from push_servo.control.adaptive_law import AdaptiveGains
 from push_servo.control.arm_clearance import ArmClearance
 from push_servo.control.nominal_arm import NominalServo
@@ -44,18 +42,14 @@ from push_servo.park.phases import (
     polar_gains,
 )
 from push_servo.park.supervisor import PushSupervisor
+from push_servo.park.target import TargetFeatures, box_detection_params
 from push_servo.park.top_plane import push_height
-from push_servo.perception.box_detection import (
-    BoxDetectionParams,
-    detect_box_top,
-)
 from push_servo.perception.box_features import BoxFeatures
 from push_servo.perception.box_tracker import BoxContactTracker
-from push_servo.perception.fiducials import TargetTransfer, detect_fiducials
+from push_servo.perception.fiducials import TargetTransfer
 from push_servo.perception.tool_features import ToolFeatures
 from push_servo.pushing.polar_controller import PolarController
 from push_servo.pushing.pusher_allocation import PusherAllocation
-from push_servo.scene.box_model import patch_square_in_face
 from push_servo.scene.parsing import MakeParser
 from push_servo.scene.scenario import ParkConfig
 
@@ -100,55 +94,6 @@ def marker_radius(*, tool_url: str) -> float:
         if inspector.GetName(geometry).endswith("marker_visual"):
             return float(inspector.GetShape(geometry).radius())
     raise ValueError(f"the tool model {tool_url} has no marker_visual")
-
-
-class TargetNotFound(ConfigError):
-    """The target image does not show the box top (an impossible goal)."""
-
-
-def box_detection_params(*, box_size) -> BoxDetectionParams:
-    """Detector parameters for a box of the given nominal top-face size
-    (where its corner patch is)."""
-    return dc.replace(
-        BoxDetectionParams(),
-        patch_square_in_face=patch_square_in_face(size=box_size),
-    )
-
-
-def target_corners(
-    *, target_image: ImageRgba8U, box_size=(0.40, 0.30)
-) -> np.ndarray:
-    """The ordered box-top corners in the target image."""
-    rgb = np.asarray(target_image.data)[:, :, :3]
-    detection = detect_box_top(
-        rgb=rgb, params=box_detection_params(box_size=box_size)
-    )
-    if not detection.valid:
-        raise TargetNotFound(
-            "the goal pose does not put the box top in view of the left "
-            f"camera ({detection.reason})"
-        )
-    return detection.corners
-
-
-@dc.dataclass
-class TargetFeatures:
-    """The target as the controller is given it: the box-top corners (4, 2)
-    of the left image of the box at its goal, in the object-fixed order,
-    and the fiducials (4, 2) seen in that image (None without fiducials)."""
-
-    corners: np.ndarray
-    fiducials: np.ndarray | None = None
-
-
-def target_from_image(
-    *, target_image: ImageRgba8U, box_size=(0.40, 0.30)
-) -> TargetFeatures:
-    """The target detected in the target image (raises TargetNotFound)."""
-    return TargetFeatures(
-        corners=target_corners(target_image=target_image, box_size=box_size),
-        fiducials=detect_fiducials(rgb=np.asarray(target_image.data)[:, :, :3]),
-    )
 
 
 INPUTS = ("images", "features")

@@ -29,9 +29,11 @@ from push_servo.park.contact_monitor import ContactMonitor
 from push_servo.park.controller import (
     BuildParkController,
     NominalModels,
+    feature_input_names,
+)
+from push_servo.park.target import (
     TargetFeatures,
     TargetNotFound,
-    feature_input_names,
     target_from_image,
 )
 from push_servo.perception.projected_features import AddProjectedFeatures

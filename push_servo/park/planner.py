@@ -31,7 +31,8 @@ corners, the arms' markers) and the nominal box size:
    with none of them a refusal.
 8. A move not predicted to park the box is made only when it is
    predicted to end nearer the goal than the box stands, by
-   ``MIN_PROGRESS_M`` in ``predicted_error`` (``makes_progress``); else
+   ``progress.MIN_PROGRESS_M`` in ``predicted_error``
+   (``progress.makes_progress``); else
    the planner refuses with ``NO_PROGRESS``: "until parked or no move
    makes progress" (issue 14).
 5. Each pushing point goes to the arm whose marker is nearer (image).
@@ -59,6 +60,7 @@ from push_servo.park.arms_side import (
 )
 from push_servo.park.couple_turn import TurnPlan, couple_turn, plan_turn
 from push_servo.park.goal_position import at_goal_position, goal_offset_m
+from push_servo.park.progress import makes_progress, verdict_error
 from push_servo.pushing.box_rotation import (
     heading_error,
     state_after_turn,
@@ -73,7 +75,6 @@ from push_servo.pushing.polar_state import (
 from push_servo.pushing.push_direction import choose_push_direction
 from push_servo.pushing.push_prediction import (
     choose_predicted_direction,
-    predicted_error,
 )
 from push_servo.scene.scenario import ParkConfig
 
@@ -113,12 +114,6 @@ NO_PUSH = "no pushable face looks at the arms, and no turn the arms make helps"
 AT_GOAL_NO_TURN_NOW = "at the goal's position; no turn allowed now"
 AT_GOAL_NO_TURN = "at the goal's position; no turn the arms can make parks it"
 NO_PROGRESS = "no move is predicted to bring the box nearer its goal"
-MIN_PROGRESS_M = 0.001
-"""The least a move not predicted to park the box must be predicted to
-take off ``predicted_error`` (m) to be made. Shipped seeds 6772 and 6800
-stood 8 mm beside their goals with the heading right after their first
-push (within the task's 1 cm): the push planned from there was predicted
-to end as far off, and it pushed them 11-12 mm off instead."""
 
 
 def _push_move(
@@ -153,14 +148,10 @@ def _push_move(
 
 
 def _ranked_error(move: Move) -> float:
-    """``_error`` of a move's verdict; inf for a push with no rollout."""
-    error = _error(move.prediction)
+    """``verdict_error`` of a move's verdict; inf for a push with no
+    rollout."""
+    error = verdict_error(move.prediction)
     return error if math.isfinite(error) else math.inf
-
-
-def _error(verdict) -> float:
-    """``predicted_error`` of a verdict ``[converges, m, deg, s]``."""
-    return predicted_error(position_error=verdict[1], yaw_error_deg=verdict[2])
 
 
 def _verdict(pred) -> np.ndarray:
@@ -272,7 +263,7 @@ def search_turn(
         converges = predicted is not None and predicted.prediction.converges
         if not (parked or converges):
             if predicted is not None:
-                error = _error(_verdict(predicted.prediction))
+                error = verdict_error(_verdict(predicted.prediction))
                 turn = turn_by(angle) if error < fallback_error else None
                 if turn is not None:  # The arms make this turn.
                     fallback, fallback_error = (turn, predicted), error
@@ -415,26 +406,12 @@ def plan(
     if move is None:
         return Refused(reason=NO_PUSH)
     if not makes_progress(
-        move=move,
+        prediction=move.prediction,
         offset_m=goal_offset_m(H_IO=H_IO, target_corners=target_corners),
         heading=heading,
     ):
         return Refused(reason=NO_PROGRESS)
     return move
-
-
-def makes_progress(*, move: Move, offset_m: float, heading: float) -> bool:
-    """Step 8: whether ``move`` (not predicted to park the box) is
-    predicted to end nearer the goal than the box stands, ``offset_m``
-    from the goal's position (``goal_offset_m``) with its heading off by
-    ``heading`` (rad), by ``MIN_PROGRESS_M`` in ``predicted_error``. A
-    push with no rollout (NaN verdict) is not judged: True."""
-    if move.prediction[0] > 0.5 or not math.isfinite(move.prediction[1]):
-        return True
-    now = predicted_error(
-        position_error=offset_m, yaw_error_deg=math.degrees(heading)
-    )
-    return _error(move.prediction) < now - MIN_PROGRESS_M
 
 
 def heading_turn(

@@ -6,8 +6,10 @@ import pytest
 from control_arms import tool_kinematics as _kinematics
 
 from push_servo.control.adaptive_controller import (
-    AdaptiveGains,
     AdaptiveVisualTorqueController,
+)
+from push_servo.control.adaptive_law import (
+    AdaptiveGains,
     damped_pseudo_inverse,
     redundant_joint_reference,
     visual_sliding_reference,

@@ -17,15 +17,9 @@ from push_servo.park.approach import (
 )
 from push_servo.park.goal_position import goal_offset_m, within_tolerance
 from push_servo.park.phases import Outcome, Phase, initial_state
-from push_servo.park.planner import (
-    MIN_PROGRESS_M,
-    NO_PROGRESS,
-    Move,
-    Refused,
-    makes_progress,
-)
+from push_servo.park.planner import NO_PROGRESS, Move, Refused
+from push_servo.park.progress import MIN_PROGRESS_M, makes_progress
 from push_servo.pushing.box_rotation import heading_error
-from push_servo.pushing.plan import PushPlan
 from push_servo.pushing.push_prediction import predicted_error
 
 # The default goal (0.74, 0, 90).
@@ -33,11 +27,6 @@ GOAL = (0.74, 0.0, 90.0)
 # Shipped seed 6772 after its first push (ground truth): 8.2 mm beside
 # its goal, the heading 0.4 deg off.
 BESIDE = (0.7406, -0.0082, 89.6)
-
-
-def _move(verdict) -> Move:
-    push = PushPlan(y_obj=np.array([0.0, -1.0]), p_obj=np.zeros((2, 2)))
-    return Move(push=push, prediction=np.array(verdict), pushers=(0, 1))
 
 
 def test_a_move_must_be_predicted_to_end_nearer_by_the_least_progress():
@@ -49,14 +38,18 @@ def test_a_move_must_be_predicted_to_end_nearer_by_the_least_progress():
     now = predicted_error(position_error=offset, yaw_error_deg=1.0)
     edge = now - MIN_PROGRESS_M  # The predicted error to beat.
     assert not makes_progress(
-        move=_move([0, edge + 1e-6, 0, 40]), offset_m=offset, heading=heading
+        prediction=np.array([0, edge + 1e-6, 0, 40]),
+        offset_m=offset,
+        heading=heading,
     )
     assert makes_progress(
-        move=_move([0, edge - 1e-6, 0, 40]), offset_m=offset, heading=heading
+        prediction=np.array([0, edge - 1e-6, 0, 40]),
+        offset_m=offset,
+        heading=heading,
     )
     for verdict in ([1, offset, 1.0, 20], [math.nan] * 4):
         assert makes_progress(
-            move=_move(verdict), offset_m=offset, heading=heading
+            prediction=np.array(verdict), offset_m=offset, heading=heading
         )
 
 

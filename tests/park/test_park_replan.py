@@ -18,9 +18,10 @@ from park_test_helpers import (
     step_until,
 )
 
-from push_servo.park.approach import made_progress, wait_step
+from push_servo.park.approach import wait_step
 from push_servo.park.camera_move import camera_jumped, explained_by_zoom
 from push_servo.park.phases import Outcome, Phase, initial_state
+from push_servo.park.progress import made_progress
 from push_servo.park.steps import advance
 
 

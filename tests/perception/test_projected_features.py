@@ -17,8 +17,8 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from push_servo.images import rgb_array
-from push_servo.park.controller import target_from_image
 from push_servo.park.diagram import project_target, render_target_image
+from push_servo.park.target import target_from_image
 from push_servo.perception.box_detection import detect_box_top
 from push_servo.perception.fiducials import (
     TargetTransfer,

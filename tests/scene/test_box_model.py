@@ -56,7 +56,7 @@ def test_patch_square_matches_the_detector_default():
 def test_a_smaller_box_is_detected_with_its_own_patch_square():
     from pydrake.systems.analysis import Simulator
 
-    from push_servo.park.controller import box_detection_params
+    from push_servo.park.target import box_detection_params
     from push_servo.perception.box_detection import detect_box_top
     from push_servo.scene.builder import BuildSceneDiagram
     from push_servo.scene.scenario import load_scenario

@@ -20,10 +20,14 @@ model):
   (``pusher_leads``).
 
 When the law stops the box (``v = 0``: forward-only, the goal beside
-or behind it, which is how a push ends near its goal), the pushers only
-touch it (their leads cut to ``preload``): the leads built up while
-pushing carried it on (seeded seed 14 crept from 2.9 to 4.3 px in 6 s
-and ended 13.5 mm off; 8.4 mm with the cut).
+or behind it, which is how a push ends near its goal), the pushers let
+go: their desired points stand ``preload`` behind the faces. The leads
+built up while pushing carried it on (seeded seed 14 crept from 2.9 to
+4.3 px in 6 s and ended 13.5 mm off; 8.4 mm with the leads cut to
+``preload`` ahead of the faces), and so did the force the servo's
+integrals had built against the box's friction: wide seed 1003's 3.4
+kg box, its law at rest 4 mm from the goal, went on to 9.6 mm with the
+pushers touching, 7.7 mm with them let go.
 
 The push ends (``RETREAT``) when the image errors stay under
 ``rho_tol_px`` and ``phi_tol_deg`` for ``settle_time``, when it stalls
@@ -268,9 +272,9 @@ def push_step(
     stopped = not frame.object_velocity[0] > 0.0
     if stopped:
         # The law stops the box (forward-only, its goal beside or behind
-        # it): the pushers only touch, as in CONTACT, so that the leads
-        # built up while pushing do not carry it on.
-        leads = np.minimum(leads, config.preload)
+        # it): the pushers let go, so that neither the leads built up
+        # while pushing nor the servo's force carries it on.
+        leads = np.minimum(leads, -config.preload)
     for arm, push, lead, turn_lead in zip(
         state.arms, pushes, leads, turn_leads, strict=True
     ):

@@ -24,7 +24,8 @@ homography ``H_IO``: no calibration.
   coordinate ``s`` along the face tangent is ``s`` times the force). The
   arm whose face end nearest the arms gives that sense pushes near that
   end (``corner_margin`` from it); the other pushes at the middle of its
-  face, so that neither reaches far from the arms.
+  face (or nearer the arms, ``shift``, for a lever that much shorter), so
+  that neither reaches far from the arms.
 - ``rotated_point``: an object point carried by a rotation of the box
   about its centre (where a pusher must be once the box has turned).
 - ``homography_after_zoom``: the contact-time homography carried through
@@ -170,6 +171,7 @@ def couple_contacts(
     p_arms,
     sense: int,
     corner_margin: float,
+    shift: float = 0.0,
     min_alignment: float = math.cos(math.radians(50.0)),
 ) -> CoupleContacts | None:
     """The two faces and points of a couple of ``sense`` (see module note).
@@ -180,6 +182,12 @@ def couple_contacts(
         p_arms: ``(2, 2)`` image pixels of the two arms' markers.
         sense: +1 or -1 (object-frame counter-clockwise positive).
         corner_margin: distance (m) of the end point from the face's end.
+        shift: how far the other point moves from the middle of its face
+            towards the arms, as a fraction (``0 <= shift < 1``) of the end
+            point's lever ``along - corner_margin`` (``along`` the face's
+            half-length): it then reaches less far out, and the couple's
+            lever (the distance between the two pushes' lines of action)
+            is ``(1 - shift) (along - corner_margin)``.
         min_alignment: the smallest |cos| between the chosen box axis and
             the marker line (on the top face's plane); below it (the box
             turned ~45 deg to the arms) no pair of faces looks at the two
@@ -217,8 +225,10 @@ def couple_contacts(
     for n in normals:
         t = np.array([-n[1], n[0]])  # torque of an inward push at s t: s
         rear = math.copysign(1.0, float(t @ arms_obj))
-        # The end pusher near its face's end, the other at its middle.
-        s = sense * (along - corner_margin) if rear == sense else 0.0
+        # The end pusher near its face's end, the other at its middle
+        # (or ``shift`` from it towards the arms, against the turn).
+        lever = along - corner_margin
+        s = sense * lever if rear == sense else rear * shift * lever
         points.append(reach * n + s * t)
         inward.append(-n)
     return CoupleContacts(

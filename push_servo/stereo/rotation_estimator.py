@@ -201,6 +201,30 @@ def estimate_R_ClW(*, p_WQ, p_ClQ, min_spread, min_pairs=3):
     )
 
 
+def spans_two_poses(
+    *, estimate, p_ClQ, max_residual, max_relative_residual
+) -> bool:
+    """Whether the fit ``estimate`` (a ``RotationEstimate``) of a window
+    whose camera-frame points are ``p_ClQ`` (N, 3) says the window holds
+    pairs from two head poses: its residual (``map_residual_rms``, m)
+    above ``max_residual``, or above ``max_relative_residual`` times the
+    RMS of the window's ways (the points about their centroid).
+
+    The relative test is for small windows. Wide seed 1009's, 3 cm
+    across, was held through a 1.4 s loss of the view while the head
+    moved 6 deg and 4 cm: its fits left 15-19 mm, under 2 cm but 44-62 %
+    of its ways, turned the estimate by 5-8 deg a frame, and the arm's
+    servo drove its marker out of the image. Consistent windows left at
+    most 23 % (the seeded default, wide seeds 1002 and 1011).
+    """
+    residual = estimate.map_residual_rms
+    ways = np.asarray(p_ClQ, float) - np.mean(p_ClQ, axis=0)
+    ways_rms = float(np.sqrt(np.mean(np.sum(ways**2, axis=1))))
+    return bool(
+        residual > max_residual or residual > max_relative_residual * ways_rms
+    )
+
+
 class SlidingWindowRotationEstimator:
     """R_ClW from the last ``window_length`` pairs, P2 eq. (15).
 

@@ -13,6 +13,7 @@ from push_servo.stereo.rig import project_points
 from push_servo.stereo.rotation_estimator import (
     RotationEstimate,
     estimate_R_ClW,
+    spans_two_poses,
 )
 from push_servo.stereo.triangulation import (
     is_triangulation_valid,
@@ -36,6 +37,7 @@ class RotationEstimatorParams:
     min_pairs: int = 20
     min_separation: float = 0.0
     max_residual: float = 0.02
+    max_relative_residual: float = 0.35
     keep_on_reset: int = 3
 
 
@@ -129,6 +131,9 @@ class StereoVisualSpace(LeafSystem):
             moved): the fit is discarded, the previous estimate kept, and
             the window emptied but for its newest ``keep_on_reset`` pairs,
             so that the new pose is estimated from consistent pairs only.
+        max_relative_residual: the same for a fit whose residual exceeds
+            this fraction of the RMS of the window's ways
+            (``rotation_estimator.spans_two_poses``).
         initial_R_ClW: estimate used before the first fit (identity if
             None).
         estimate_rotation: fit R_ClW at the samples (else it stays
@@ -163,6 +168,7 @@ class StereoVisualSpace(LeafSystem):
         min_separation=_DEFAULT_ESTIMATOR.min_separation,
         initial_R_ClW=None,
         max_residual=_DEFAULT_ESTIMATOR.max_residual,
+        max_relative_residual=_DEFAULT_ESTIMATOR.max_relative_residual,
         keep_on_reset=_DEFAULT_ESTIMATOR.keep_on_reset,
         estimate_rotation=True,
         max_monocular_travel=0.15,
@@ -178,6 +184,7 @@ class StereoVisualSpace(LeafSystem):
         self._min_pairs = int(min_pairs)
         self._min_separation = float(min_separation)
         self._max_residual = float(max_residual)
+        self._max_relative_residual = float(max_relative_residual)
         self._keep_on_reset = int(keep_on_reset)
         self._max_monocular_travel = float(max_monocular_travel)
         self._max_blind_time = float(max_blind_time)
@@ -444,9 +451,11 @@ class StereoVisualSpace(LeafSystem):
             min_spread=self._min_spread,
             min_pairs=self._min_pairs,
         )
-        if (
-            estimate is not None
-            and estimate.map_residual_rms > self._max_residual
+        if estimate is not None and spans_two_poses(
+            estimate=estimate,
+            p_ClQ=stored[:, 3:],
+            max_residual=self._max_residual,
+            max_relative_residual=self._max_relative_residual,
         ):
             # Pairs from two head poses: start the window again.
             keep = min(count, self._keep_on_reset)

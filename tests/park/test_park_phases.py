@@ -504,11 +504,12 @@ def test_a_push_ended_by_the_arms_names_them():
     assert state.outcome == Outcome.ARMS_TOO_NEAR
 
 
-def test_a_stopped_law_leaves_the_pushers_only_touching():
+def test_a_stopped_law_has_the_pushers_let_go():
     """Near the goal the forward-only law stops the box when the goal is
     beside it (v = 0). The pushers' leads, built up while pushing, would
     carry it on (seeded seed 14 crept from 2.9 to 4.3 px in 6 s, and ended
-    13.5 mm off): with v = 0 they press no deeper than ``preload``."""
+    13.5 mm off), and so would the servo's force (wide seed 1003): with v
+    = 0 their desired points stand ``preload`` behind the faces."""
     bench = Bench()
     config = bench.setup.config
     state = _pushing(bench)
@@ -536,7 +537,7 @@ def test_a_stopped_law_leaves_the_pushers_only_touching():
             if case == "moving":
                 assert ahead > config.preload + 0.005
             else:
-                assert ahead == pytest.approx(config.preload, abs=1e-6)
+                assert ahead == pytest.approx(-config.preload, abs=1e-6)
 
 
 def test_features_never_seen_end_in_failed_at_the_wait_timeout():

@@ -284,3 +284,35 @@ def test_the_couple_takes_the_faces_along_the_arms_line_in_any_view(yaw_deg):
             assert abs(dut.inward[k][metric]) == pytest.approx(1.0)
             n_W = -dut.inward[k] @ axes_W
             assert n_W @ (arms_W[k] - [0.5, 0.0]) > 0.0
+
+
+@pytest.mark.parametrize("sense", [1, -1])
+def test_a_shifted_couple_keeps_its_sense_with_the_lever_it_says(sense):
+    # The middle contact moved towards the arms by half the lever: still
+    # a pure couple of the sense, with half the lever (0.15 - 0.04 m),
+    # and the moved point nearer the arms than the middle of its face.
+    H_IO, p_arms = _arms_view(math.radians(100.0))
+    whole = _couple(H_IO=H_IO, p_arms=p_arms, sense=sense)
+    dut = couple_contacts(
+        H_IO=H_IO,
+        size=SIZE,
+        p_arms=p_arms,
+        sense=sense,
+        corner_margin=0.04,
+        shift=0.5,
+    )
+    np.testing.assert_allclose(dut.inward, whole.inward)
+    np.testing.assert_allclose(dut.inward.sum(axis=0), 0.0, atol=1e-12)
+    torques = dut.torques()
+    assert torques.sum() * sense == pytest.approx(0.5 * (0.15 - 0.04))
+    end = int(np.argmax(np.abs(whole.torques())))
+    np.testing.assert_allclose(dut.points[end], whole.points[end])
+    X_WO = _pose_map(0.58, -0.03, math.radians(100.0))
+    arms = np.array([0.42, 0.0])
+
+    def from_arms(p):
+        return np.linalg.norm(X_WO[:2, :2] @ p + X_WO[:2, 2] - arms)
+
+    moved = dut.points[1 - end] - whole.points[1 - end]
+    assert np.linalg.norm(moved) == pytest.approx(0.5 * (0.15 - 0.04))
+    assert from_arms(dut.points[1 - end]) < from_arms(whole.points[1 - end])

@@ -5,12 +5,14 @@ import pytest
 from stereo_test_helpers import rotation_about, rotation_angle_deg, sample_box
 
 from push_servo.stereo.rotation_estimator import (
+    RotationEstimate,
     SlidingWindowRotationEstimator,
     estimate_R_ClW,
     fit_depth_stretch,
     fit_R_ClW,
     paper_eq15_rotation,
     point_spread,
+    spans_two_poses,
     stretch_along,
 )
 
@@ -176,3 +178,27 @@ def test_min_separation_skips_a_still_robot(truth):
     assert not estimator.add(p_W=p_W + 1e-3, p_Cl=R_ClW @ p_W + p_ClWo)
     assert not estimator.add(p_W=[np.nan, 0, 0], p_Cl=[0, 0, 1])
     assert estimator.num_pairs == 1
+
+
+def test_a_fit_that_leaves_most_of_its_ways_spans_two_poses():
+    # The same residual is consistent for a wide window and says two head
+    # poses for a small one; over max_residual it does for any window.
+    rng = np.random.default_rng(3)
+    unit = rng.normal(size=(30, 3))
+    unit /= np.sqrt(np.mean(np.sum(unit**2, axis=1)))  # ways' RMS 1 m
+
+    def spans(residual, ways_m):
+        estimate = RotationEstimate(
+            R_ClW=np.eye(3), residual_rms=residual, map_residual_rms=residual
+        )
+        return spans_two_poses(
+            estimate=estimate,
+            p_ClQ=0.7 + ways_m * unit,
+            max_residual=0.02,
+            max_relative_residual=0.35,
+        )
+
+    assert not spans(0.015, ways_m=0.10)
+    assert spans(0.015, ways_m=0.03)
+    assert spans(0.025, ways_m=1.0)
+    assert not spans(0.0104, ways_m=0.03) and spans(0.0106, ways_m=0.03)

@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from stereo_test_helpers import rotation_angle_deg, sample_box, world_to_camera
+from stereo_test_helpers import (
+    rotation_about,
+    rotation_angle_deg,
+    sample_box,
+    world_to_camera,
+)
 
 from push_servo.stereo.rig import StereoRig, perturb_rig, project_points
 from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
@@ -345,3 +350,69 @@ def test_image_jacobian_takes_the_nominal_rigs_stretch(
     # halved (the rest is the focal lengths' error across the depth).
     assert top_gain(J_rotation) > 1.4, top_gain(J_rotation)
     assert top_gain(J) - 1.0 < 0.5 * (top_gain(J_rotation) - 1.0)
+
+
+def _small_loop(n, *, phase=0.0):
+    """``n`` tool points on a 3 cm x 1.5 cm loop at one height (W): the
+    small window a short move leaves."""
+    a = phase + np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    return np.stack(
+        [0.6 + 0.03 * np.cos(a), 0.015 * np.sin(a), 0.15 + 0 * a], axis=1
+    )
+
+
+@pytest.mark.parametrize("relative", [0.35, np.inf])
+def test_a_small_window_across_a_head_move_is_not_fitted(
+    true_rig, cameras, camera_pose, relative
+):
+    # Wide seed 1009: a short path's window, the head moved (here 3 deg,
+    # and 4 cm along its axis) while the view was hidden. The fit of the
+    # mixed window leaves less than max_residual (2 cm) but most of its
+    # ways: it must not replace the estimate (with the relative test off
+    # it does, and turns the estimate far from either pose's rotation).
+    rng = np.random.default_rng(5)
+    R0, p0 = camera_pose
+    dR = rotation_about([0.3, -0.2, 1.0], np.radians(3.0))
+    moved = (dR @ R0, dR @ p0 + np.array([0.0, 0.0, 0.04]))
+    dut = make_dut(
+        true_rig,
+        cameras,
+        window_length=40,
+        min_pairs=20,
+        min_spread=0.005,
+        max_relative_residual=relative,
+    )
+    context = dut.CreateDefaultContext()
+    before = _small_loop(30)
+    for p_WT in before:
+        sample_at(
+            dut,
+            context,
+            true_rig=true_rig,
+            camera_pose=camera_pose,
+            p_WT=p_WT,
+            noise=0.1,
+            rng=rng,
+        )
+    R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
+    assert rotation_angle_deg(R, R0) < 3.0
+    worst = 0.0
+    for p_WT in _small_loop(12, phase=0.2):
+        sample_at(
+            dut,
+            context,
+            true_rig=true_rig,
+            camera_pose=moved,
+            p_WT=p_WT,
+            noise=0.1,
+            rng=rng,
+        )
+        R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
+        worst = max(worst, rotation_angle_deg(R, moved[0]))
+        residual = dut.get_rotation_estimate(context).residual_rms
+    if np.isfinite(relative):
+        # Kept (and refitted from the new pose's pairs only, once there
+        # are enough of them): never farther off than the move itself.
+        assert worst < 3.0 + 2.0
+    else:
+        assert worst > 15.0 and residual < 0.02

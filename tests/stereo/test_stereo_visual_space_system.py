@@ -361,6 +361,26 @@ def _small_loop(n, *, phase=0.0):
     )
 
 
+def _rotation_errors(*, dut, context, true_rig, camera_pose, points, rng):
+    """Samples the marker at ``points`` (W) seen from ``camera_pose``
+    (0.1 px of noise); after each, the estimate's error (deg) against that
+    pose's rotation."""
+    errors = []
+    for p_WT in points:
+        sample_at(
+            dut,
+            context,
+            true_rig=true_rig,
+            camera_pose=camera_pose,
+            p_WT=p_WT,
+            noise=0.1,
+            rng=rng,
+        )
+        R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
+        errors.append(rotation_angle_deg(R, camera_pose[0]))
+    return errors
+
+
 @pytest.mark.parametrize("relative", [0.35, np.inf])
 def test_a_small_window_across_a_head_move_is_not_fitted(
     true_rig, cameras, camera_pose, relative
@@ -383,33 +403,16 @@ def test_a_small_window_across_a_head_move_is_not_fitted(
         max_relative_residual=relative,
     )
     context = dut.CreateDefaultContext()
-    before = _small_loop(30)
-    for p_WT in before:
-        sample_at(
-            dut,
-            context,
-            true_rig=true_rig,
-            camera_pose=camera_pose,
-            p_WT=p_WT,
-            noise=0.1,
-            rng=rng,
-        )
-    R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
-    assert rotation_angle_deg(R, R0) < 3.0
-    worst = 0.0
-    for p_WT in _small_loop(12, phase=0.2):
-        sample_at(
-            dut,
-            context,
-            true_rig=true_rig,
-            camera_pose=moved,
-            p_WT=p_WT,
-            noise=0.1,
-            rng=rng,
-        )
-        R = dut.GetOutputPort("R_ClW").Eval(context).reshape(3, 3)
-        worst = max(worst, rotation_angle_deg(R, moved[0]))
-        residual = dut.get_rotation_estimate(context).residual_rms
+    kw = dict(dut=dut, context=context, true_rig=true_rig, rng=rng)
+    errors = _rotation_errors(
+        points=_small_loop(30), camera_pose=camera_pose, **kw
+    )
+    assert errors[-1] < 3.0
+    after = _rotation_errors(
+        points=_small_loop(12, phase=0.2), camera_pose=moved, **kw
+    )
+    worst = max(after)
+    residual = dut.get_rotation_estimate(context).residual_rms
     if np.isfinite(relative):
         # Kept (and refitted from the new pose's pairs only, once there
         # are enough of them): never farther off than the move itself.

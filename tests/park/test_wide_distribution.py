@@ -134,15 +134,15 @@ def test_the_checks_name_what_they_refuse(draws):
 
 
 def test_feasible_only_redraws_what_ideal_pushers_cannot_park():
-    """campaign.feasible_only: the wide draw of seed 901 is a task that
+    """campaign.feasible_only: the wide draw of seed 907 is a task that
     ideal pushers with the arms' reach cannot park (park.ceiling: the
     planner refuses it); with the option it is redrawn, counted under
     its reason, and the task drawn instead is one they park."""
     plain_base, feasible_base = Scenario(), Scenario()
     plain_base.campaign = CampaignConfig(kind="wide")
     feasible_base.campaign = CampaignConfig(kind="wide", feasible_only=True)
-    plain, plain_drawn = campaign_scenario(seed=901, base=plain_base)
-    dut, drawn = campaign_scenario(seed=901, base=feasible_base)
+    plain, plain_drawn = campaign_scenario(seed=907, base=plain_base)
+    dut, drawn = campaign_scenario(seed=907, base=feasible_base)
     assert not ideal_episode(scenario=plain).parked
     assert not any(k.startswith("beyond") for k in plain_drawn["redrawn"])
     beyond = {

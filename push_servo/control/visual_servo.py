@@ -25,10 +25,8 @@ from push_servo.control.adaptive_controller import (
 from push_servo.control.nominal_arm import NominalArm, NominalServo
 from push_servo.control.tool_kinematics import ToolPointKinematics
 from push_servo.perception.validity import AllValid
-from push_servo.stereo.stereo_visual_space_system import (
-    RotationEstimatorParams,
-    StereoVisualSpace,
-)
+from push_servo.stereo.rotation_estimator import RotationEstimatorParams
+from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
 
 SIDES = ("left", "right")
 

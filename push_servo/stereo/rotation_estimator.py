@@ -26,6 +26,7 @@ principal axis and refuses to fit below a threshold.
 from __future__ import annotations
 
 import collections
+import dataclasses as dc
 from typing import NamedTuple
 
 import numpy as np
@@ -223,6 +224,20 @@ def spans_two_poses(
     return bool(
         residual > max_residual or residual > max_relative_residual * ways_rms
     )
+
+
+@dc.dataclass(frozen=True)
+class RotationEstimatorParams:
+    """The sliding window of the online R_ClW estimate (P2 eq. 15), as
+    ``stereo_visual_space_system.StereoVisualSpace`` takes them (see
+    there); the defaults are its own (the park controller's)."""
+
+    min_spread: float = 0.01
+    min_pairs: int = 20
+    min_separation: float = 0.0
+    max_residual: float = 0.02
+    max_relative_residual: float = 0.35
+    keep_on_reset: int = 3
 
 
 class SlidingWindowRotationEstimator:

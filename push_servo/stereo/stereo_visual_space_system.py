@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses as dc
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
@@ -12,6 +10,7 @@ from push_servo.stereo.monocular_fix import nearest_on_ray, predicted_point
 from push_servo.stereo.rig import project_points
 from push_servo.stereo.rotation_estimator import (
     RotationEstimate,
+    RotationEstimatorParams,
     estimate_R_ClW,
     spans_two_poses,
 )
@@ -25,21 +24,6 @@ from push_servo.stereo.visual_space import (
     virtual_depths,
     visual_position,
 )
-
-
-@dc.dataclass(frozen=True)
-class RotationEstimatorParams:
-    """The sliding window of the online R_ClW estimate (P2 eq. 15), as
-    :class:`StereoVisualSpace` takes them (see there); the defaults are its
-    own (the park controller's)."""
-
-    min_spread: float = 0.01
-    min_pairs: int = 20
-    min_separation: float = 0.0
-    max_residual: float = 0.02
-    max_relative_residual: float = 0.35
-    keep_on_reset: int = 3
-
 
 _DEFAULT_ESTIMATOR = RotationEstimatorParams()
 

@@ -30,10 +30,8 @@ from push_servo.scene.stereo_head import (
     head_camera_poses,
     intrinsic_matrix,
 )
-from push_servo.stereo.stereo_visual_space_system import (
-    RotationEstimatorParams,
-    StereoVisualSpace,
-)
+from push_servo.stereo.rotation_estimator import RotationEstimatorParams
+from push_servo.stereo.stereo_visual_space_system import StereoVisualSpace
 from push_servo.stereo.visual_reference import (
     DesiredVisualTrajectory,
     circle_path,

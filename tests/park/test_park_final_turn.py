@@ -140,7 +140,7 @@ def test_no_last_resort_turn_for_a_heading_within_tolerance_or_out_of_reach():
     assert _heading_turn(pose, within_reach=lambda arm, p: False) is None
 
 
-def _recordedplan_at():
+def _recorded_plan():
     """The planner's inputs at wide feasible seed 1002's third plan (a
     turn and a push made; projected features), from
     ``data/wide_1002_third_plan.json``: the box 6.1 mm and -2.4 deg off
@@ -182,7 +182,7 @@ def test_a_push_predicted_to_end_where_the_box_stands_gives_way_to_a_turn():
     takes the turn (its angle the heading error, to 0.1 deg). With no
     turn allowed, the push is predicted to end no nearer than the box
     stands, and the planner refuses it (step 8)."""
-    inputs = _recordedplan_at()
+    inputs = _recorded_plan()
     dut = plan(**inputs, may_turn=True)
     assert not isinstance(dut, Refused) and dut.turn is not None
     heading = heading_turn(
